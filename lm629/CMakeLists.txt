@@ -1,0 +1,1 @@
+# lm629/: see DESIGN.md "Layout".

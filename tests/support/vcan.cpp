@@ -1,0 +1,52 @@
+#include "tests/support/vcan.h"
+
+#include <cstdio>
+
+namespace tvs::testsupport {
+namespace {
+
+// "(1702579200.123456) vcan0 123#DEADBEEF" -> "123#DEADBEEF".
+std::string FrameText(const std::string& line) {
+  const size_t last_space = line.rfind(' ');
+  return last_space == std::string::npos ? line : line.substr(last_space + 1);
+}
+
+}  // namespace
+
+Candump::Candump(const std::string& iface, const std::string& filters, uint32_t probe_id) {
+  char probe[16];
+  std::snprintf(probe, sizeof probe, "%03X#", probe_id);
+  probe_ = probe;
+  std::string arg = iface;
+  if (!filters.empty()) {
+    char f[24];
+    std::snprintf(f, sizeof f, ",%03X:7FF", probe_id);
+    arg += "," + filters + f;
+  }
+  proc_ = std::make_unique<Subprocess>(std::vector<std::string>{"candump", "-L", arg});
+  for (int attempt = 0; attempt < 200 && !ready_; ++attempt) {
+    Cansend(iface, probe_);
+    while (auto line = proc_->ReadLine(std::chrono::milliseconds(50))) {
+      if (FrameText(*line) == probe_) ready_ = true;
+    }
+  }
+}
+
+std::string Candump::NextFrame(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return "";
+    auto line = proc_->ReadLine(left);
+    if (!line) return "";
+    const std::string text = FrameText(*line);
+    if (text != probe_) return text;
+  }
+}
+
+int Cansend(const std::string& iface, const std::string& frame) {
+  return RunCommand({"cansend", iface, frame}, std::chrono::seconds(10));
+}
+
+}  // namespace tvs::testsupport

@@ -1,0 +1,33 @@
+// Helpers for tests that run where vcan0/vcan1 exist (label `vcan`, run via tools/vcan-vm).
+#pragma once
+
+#include <chrono>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tests/support/subprocess.h"
+
+namespace tvs::testsupport {
+
+/// Starts `candump -L <iface>[,filters]` and returns once it provably receives: it sends
+/// probe frames on `probe_id` (which the filters must pass) until candump prints one, then
+/// discards probe lines. Lines later read with NextFrame() are the text after the interface
+/// name, e.g. "123#DEADBEEF".
+class Candump {
+ public:
+  Candump(const std::string& iface, const std::string& filters = "", uint32_t probe_id = 0x7AB);
+  /// Next frame candump printed that is not a probe, or "" at timeout.
+  std::string NextFrame(std::chrono::milliseconds timeout = std::chrono::seconds(5));
+  bool ready() const { return ready_; }
+
+ private:
+  std::string probe_;
+  std::unique_ptr<Subprocess> proc_;
+  bool ready_ = false;
+};
+
+/// `cansend iface frame`; returns its exit status.
+int Cansend(const std::string& iface, const std::string& frame);
+
+}  // namespace tvs::testsupport
