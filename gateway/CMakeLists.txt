@@ -2,14 +2,30 @@
 add_library(gw_sys STATIC
   sys_error.cpp
   can_tx_queue.cpp
-  socketcan_bus.cpp)
-target_link_libraries(gw_sys PUBLIC gw_protocol)
+  socketcan_bus.cpp
+  event_loop.cpp
+  atomic_file.cpp
+  log.cpp)
+find_package(fmt REQUIRED)
+target_link_libraries(gw_sys PUBLIC gw_protocol fmt::fmt)
 
 gw_add_gtest(gateway_test
-  SOURCES can_tx_queue_test.cpp
+  SOURCES can_tx_queue_test.cpp event_loop_test.cpp atomic_file_test.cpp
   LIBS gw_sys)
 
 gw_add_gtest(socketcan_bus_test
   SOURCES socketcan_bus_test.cpp
   LIBS gw_sys gw_test_support
   LABELS vcan)
+
+# Configuration: toml++ for the file (header-only, Debian libtomlplusplus-dev: a maintained
+# TOML 1.0 parser with source positions for error messages) and CLI11 for the command line
+# (header-only, Debian libcli11-dev: typed options and --help text without hand parsing).
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+add_library(gw_config STATIC config.cpp)
+target_link_libraries(gw_config PUBLIC gw_sys PRIVATE tomlplusplus::tomlplusplus CLI11::CLI11)
+
+gw_add_gtest(gateway_config_test
+  SOURCES config_test.cpp
+  LIBS gw_config)

@@ -20,10 +20,10 @@ class CanTxQueue {
   using Writer = std::function<WriteOutcome(const protocol::CanFrame&)>;
 
   enum class SendOutcome {
-    kSent,      // written to the kernel now
-    kQueued,    // kept for FlushPending(); watch the fd for EPOLLOUT
-    kQueueFull, // refused: the queue holds `capacity` frames already (counted in refused())
-    kFailed,    // the writer failed for good (interface gone, ...); the frame is not kept
+    kSent,       // written to the kernel now
+    kQueued,     // kept for FlushPending(); watch the fd for EPOLLOUT
+    kQueueFull,  // refused: the queue holds `capacity` frames already (counted in refused())
+    kFailed,     // the writer failed for good (interface gone, ...); the frame is not kept
   };
 
   explicit CanTxQueue(size_t capacity) : capacity_(capacity) {}

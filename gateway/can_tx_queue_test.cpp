@@ -24,8 +24,10 @@ struct ScriptedWriter {
   std::vector<uint32_t> written;
   Outcome operator()(const CanFrame& f) {
     const Outcome o = script.empty() ? Outcome::kWritten : script.front();
-    if (!script.empty()) script.erase(script.begin());
-    if (o == Outcome::kWritten) written.push_back(f.id);
+    if (!script.empty())
+      script.erase(script.begin());
+    if (o == Outcome::kWritten)
+      written.push_back(f.id);
     return o;
   }
 };

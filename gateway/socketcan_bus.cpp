@@ -17,9 +17,11 @@ namespace {
 can_frame ToKernel(const protocol::CanFrame& f) {
   can_frame k{};
   k.can_id = f.extended ? ((f.id & CAN_EFF_MASK) | CAN_EFF_FLAG) : (f.id & CAN_SFF_MASK);
-  if (f.rtr) k.can_id |= CAN_RTR_FLAG;
+  if (f.rtr)
+    k.can_id |= CAN_RTR_FLAG;
   k.len = f.len;
-  if (!f.rtr) std::memcpy(k.data, f.data.data(), f.len);
+  if (!f.rtr)
+    std::memcpy(k.data, f.data.data(), f.len);
   return k;
 }
 
@@ -29,7 +31,8 @@ protocol::CanFrame FromKernel(const can_frame& k) {
   f.id = f.extended ? (k.can_id & CAN_EFF_MASK) : (k.can_id & CAN_SFF_MASK);
   f.rtr = (k.can_id & CAN_RTR_FLAG) != 0;
   f.len = k.len > CAN_MAX_DLEN ? CAN_MAX_DLEN : k.len;
-  if (!f.rtr) std::memcpy(f.data.data(), k.data, f.len);
+  if (!f.rtr)
+    std::memcpy(f.data.data(), k.data, f.len);
   return f;
 }
 
@@ -44,23 +47,32 @@ std::string CanErrorReport::Describe() const {
     const char* text;
   };
   static constexpr Name kNames[] = {
-      {CAN_ERR_TX_TIMEOUT, "tx timeout"},   {CAN_ERR_LOSTARB, "lost arbitration"},
-      {CAN_ERR_CRTL, "controller problem"}, {CAN_ERR_PROT, "protocol violation"},
-      {CAN_ERR_TRX, "transceiver status"},  {CAN_ERR_ACK, "no ack"},
-      {CAN_ERR_BUSOFF, "bus-off"},          {CAN_ERR_BUSERROR, "bus error"},
+      {CAN_ERR_TX_TIMEOUT, "tx timeout"},
+      {CAN_ERR_LOSTARB, "lost arbitration"},
+      {CAN_ERR_CRTL, "controller problem"},
+      {CAN_ERR_PROT, "protocol violation"},
+      {CAN_ERR_TRX, "transceiver status"},
+      {CAN_ERR_ACK, "no ack"},
+      {CAN_ERR_BUSOFF, "bus-off"},
+      {CAN_ERR_BUSERROR, "bus error"},
       {CAN_ERR_RESTARTED, "restarted"},
   };
   std::string out;
   for (const Name& n : kNames) {
-    if ((error_class & n.bit) == 0) continue;
-    if (!out.empty()) out += ", ";
+    if ((error_class & n.bit) == 0)
+      continue;
+    if (!out.empty())
+      out += ", ";
     out += n.text;
   }
   if ((error_class & CAN_ERR_CRTL) != 0) {
     const uint8_t c = data[1];
-    if (c & (CAN_ERR_CRTL_RX_OVERFLOW | CAN_ERR_CRTL_TX_OVERFLOW)) out += " (buffer overflow)";
-    if (c & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) out += " (error passive)";
-    if (c & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) out += " (error warning)";
+    if (c & (CAN_ERR_CRTL_RX_OVERFLOW | CAN_ERR_CRTL_TX_OVERFLOW))
+      out += " (buffer overflow)";
+    if (c & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE))
+      out += " (error passive)";
+    if (c & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING))
+      out += " (error warning)";
   }
   return out.empty() ? "unspecified error" : out;
 }
@@ -69,7 +81,8 @@ SocketCanBus::SocketCanBus(int fd, std::string ifname, size_t tx_queue_frames)
     : fd_(fd), ifname_(std::move(ifname)), tx_queue_(tx_queue_frames) {}
 
 SocketCanBus::~SocketCanBus() {
-  if (fd_ >= 0) ::close(fd_);
+  if (fd_ >= 0)
+    ::close(fd_);
 }
 
 Result<std::unique_ptr<SocketCanBus>, SysError> SocketCanBus::Open(const std::string& ifname,
@@ -78,14 +91,17 @@ Result<std::unique_ptr<SocketCanBus>, SysError> SocketCanBus::Open(const std::st
     return Unexpected(SysError{ENODEV, "interface name '" + ifname + "'"});
   }
   const int fd = ::socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
-  if (fd < 0) return Unexpected(LastSysError("socket(PF_CAN)"));
+  if (fd < 0)
+    return Unexpected(LastSysError("socket(PF_CAN)"));
   std::unique_ptr<SocketCanBus> bus(new SocketCanBus(fd, ifname, options.tx_queue_frames));
 
   ifreq ifr{};
   std::strncpy(ifr.ifr_name, ifname.c_str(), IFNAMSIZ - 1);
-  if (::ioctl(fd, SIOCGIFINDEX, &ifr) < 0) return Unexpected(LastSysError("find " + ifname));
+  if (::ioctl(fd, SIOCGIFINDEX, &ifr) < 0)
+    return Unexpected(LastSysError("find " + ifname));
   const int ifindex = ifr.ifr_ifindex;
-  if (::ioctl(fd, SIOCGIFFLAGS, &ifr) < 0) return Unexpected(LastSysError("flags of " + ifname));
+  if (::ioctl(fd, SIOCGIFFLAGS, &ifr) < 0)
+    return Unexpected(LastSysError("flags of " + ifname));
   if ((ifr.ifr_flags & IFF_UP) == 0) {
     return Unexpected(SysError{ENETDOWN, "interface " + ifname + " is down"});
   }
@@ -132,7 +148,10 @@ Result<void, SysError> SocketCanBus::SetFilters(std::span<const CanFilter> filte
     k.push_back(cf);
   }
   // An empty filter list (optlen 0) makes the kernel deliver no data frames at all.
-  if (::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, k.empty() ? nullptr : k.data(),
+  if (::setsockopt(fd_,
+                   SOL_CAN_RAW,
+                   CAN_RAW_FILTER,
+                   k.empty() ? nullptr : k.data(),
                    static_cast<socklen_t>(k.size() * sizeof(can_filter))) < 0) {
     return Unexpected(LastSysError("CAN_RAW_FILTER on " + ifname_));
   }
@@ -151,13 +170,15 @@ CanTxQueue::WriteOutcome SocketCanBus::WriteOne(const protocol::CanFrame& frame)
   const can_frame k = ToKernel(frame);
   for (;;) {
     const ssize_t n = ::write(fd_, &k, sizeof k);
-    if (n == static_cast<ssize_t>(sizeof k)) return CanTxQueue::WriteOutcome::kWritten;
-    if (n < 0 && errno == EINTR) continue;
+    if (n == static_cast<ssize_t>(sizeof k))
+      return CanTxQueue::WriteOutcome::kWritten;
+    if (n < 0 && errno == EINTR)
+      continue;
     if (n < 0 && (errno == ENOBUFS || errno == EAGAIN)) {
       return CanTxQueue::WriteOutcome::kRetryLater;
     }
-    last_tx_error_ = n < 0 ? LastSysError("write " + ifname_)
-                           : SysError{EIO, "short write on " + ifname_};
+    last_tx_error_ =
+        n < 0 ? LastSysError("write " + ifname_) : SysError{EIO, "short write on " + ifname_};
     return CanTxQueue::WriteOutcome::kFailed;
   }
 }
@@ -185,7 +206,8 @@ Result<std::optional<CanRxEvent>, SysError> SocketCanBus::Receive() {
     n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
   } while (n < 0 && errno == EINTR);
   if (n < 0) {
-    if (errno == EAGAIN) return std::optional<CanRxEvent>{};
+    if (errno == EAGAIN)
+      return std::optional<CanRxEvent>{};
     return Unexpected(LastSysError("read " + ifname_));
   }
   if (static_cast<size_t>(n) < sizeof k) {
@@ -194,7 +216,8 @@ Result<std::optional<CanRxEvent>, SysError> SocketCanBus::Receive() {
 
   std::chrono::nanoseconds ts{0};
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-    if (c->cmsg_level != SOL_SOCKET) continue;
+    if (c->cmsg_level != SOL_SOCKET)
+      continue;
     if (c->cmsg_type == SO_TIMESTAMPNS) {
       timespec t;
       std::memcpy(&t, CMSG_DATA(c), sizeof t);

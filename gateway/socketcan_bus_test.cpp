@@ -52,12 +52,14 @@ std::optional<ReceivedFrame> NextFrame(SocketCanBus& bus, std::chrono::milliseco
       return std::nullopt;
     }
     if (ev.value()) {
-      if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) return *f;
+      if (auto* f = std::get_if<ReceivedFrame>(&*ev.value()))
+        return *f;
       continue;
     }
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
         deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) return std::nullopt;
+    if (left.count() <= 0)
+      return std::nullopt;
     pollfd p{bus.fd(), POLLIN, 0};
     ::poll(&p, 1, static_cast<int>(left.count()));
   }
@@ -88,12 +90,18 @@ TEST(SocketCanBus, SentFrames_AreSeenByCandumpByteForByte) {
   ASSERT_TRUE(bus);
   Candump dump(kIface);
   ASSERT_TRUE(dump.ready());
-  const char* frames[] = {"123#DEADBEEF", "000#", "7FF#0102030405060708", "12345678#00",
-                          "1FFFFFFF#AABB", "701#R", "601#R8"};
+  const char* frames[] = {"123#DEADBEEF",
+                          "000#",
+                          "7FF#0102030405060708",
+                          "12345678#00",
+                          "1FFFFFFF#AABB",
+                          "701#R",
+                          "601#R8"};
   for (const char* text : frames) {
     EXPECT_EQ(bus->Send(FromText(text)), CanTxQueue::SendOutcome::kSent) << text;
   }
-  for (const char* text : frames) EXPECT_EQ(dump.NextFrame(), text);
+  for (const char* text : frames)
+    EXPECT_EQ(dump.NextFrame(), text);
 }
 
 TEST(SocketCanBus, CansendFrames_ArriveWithTimestamps) {
@@ -115,15 +123,16 @@ TEST(SocketCanBus, KernelFilters_PassOnlyMatchingIds) {
   auto bus = OpenOrFail(kIface);
   ASSERT_TRUE(bus);
   // An SDO server's view: 0x600 + node id 5, and NMT (0x000); plus one extended id.
-  const CanFilter filters[] = {{0x605, 0x7FF, false}, {0x000, 0x7FF, false},
-                               {0x1ABC0000, 0x1FFF0000, true}};
+  const CanFilter filters[] = {
+      {0x605, 0x7FF, false}, {0x000, 0x7FF, false}, {0x1ABC0000, 0x1FFF0000, true}};
   ASSERT_THAT(bus->SetFilters(filters), IsOk());
-  for (const char* text : {"606#01", "605#02", "00000605#03", "000#0105", "1ABC1234#04",
-                           "1ABD0000#05", "585#06"}) {
+  for (const char* text :
+       {"606#01", "605#02", "00000605#03", "000#0105", "1ABC1234#04", "1ABD0000#05", "585#06"}) {
     ASSERT_EQ(Cansend(kIface, text), 0);
   }
   std::vector<std::string> got;
-  while (auto f = NextFrame(*bus, std::chrono::milliseconds(500))) got.push_back(ToString(f->frame));
+  while (auto f = NextFrame(*bus, std::chrono::milliseconds(500)))
+    got.push_back(ToString(f->frame));
   EXPECT_EQ(got, (std::vector<std::string>{"605#02", "000#0105", "1ABC1234#04"}));
 
   ASSERT_THAT(bus->AcceptAll(), IsOk());
@@ -161,7 +170,8 @@ TEST(SocketCanBus, ErrorFrames_AreReported) {
       ::poll(&p, 1, 100);
       continue;
     }
-    if (auto* e = std::get_if<CanErrorReport>(&*ev.value())) report = *e;
+    if (auto* e = std::get_if<CanErrorReport>(&*ev.value()))
+      report = *e;
   }
   ASSERT_TRUE(report);
   EXPECT_TRUE(report->bus_off());
@@ -195,8 +205,18 @@ TEST(SocketCanBus, CangenStorm_ReceivedPlusDroppedEqualsSent) {
   ASSERT_THAT(bus->SetFilters(storm), IsOk());
   const uint32_t dropped_before = bus->kernel_dropped();
 
-  Subprocess cangen({"cangen", kIface, "-g", "0", "-n", std::to_string(kFrames), "-I", "321",
-                     "-L", "8", "-D", "i"});
+  Subprocess cangen({"cangen",
+                     kIface,
+                     "-g",
+                     "0",
+                     "-n",
+                     std::to_string(kFrames),
+                     "-I",
+                     "321",
+                     "-L",
+                     "8",
+                     "-D",
+                     "i"});
   const auto start = std::chrono::steady_clock::now();
   int received = 0;
   int out_of_order = 0;
@@ -209,26 +229,30 @@ TEST(SocketCanBus, CangenStorm_ReceivedPlusDroppedEqualsSent) {
     if (ev.value()) {
       if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) {
         // cangen -D i increments byte 0 per frame; a gap is fine only if counted as dropped.
-        if (received == 0) expect_counter = f->frame.data[0];
-        if (f->frame.data[0] != expect_counter) ++out_of_order;
+        if (received == 0)
+          expect_counter = f->frame.data[0];
+        if (f->frame.data[0] != expect_counter)
+          ++out_of_order;
         expect_counter = static_cast<uint8_t>(f->frame.data[0] + 1);
         ++received;
         last_frame = std::chrono::steady_clock::now();
       }
       continue;
     }
-    if (!generator_done) generator_done = cangen.Wait(std::chrono::milliseconds(0)).has_value();
+    if (!generator_done)
+      generator_done = cangen.Wait(std::chrono::milliseconds(0)).has_value();
     if (generator_done && std::chrono::steady_clock::now() - last_frame > std::chrono::seconds(1)) {
       break;
     }
     pollfd p{bus->fd(), POLLIN, 0};
     ::poll(&p, 1, 100);
   }
-  const double seconds =
-      std::chrono::duration<double>(last_frame - start).count();
+  const double seconds = std::chrono::duration<double>(last_frame - start).count();
   ASSERT_EQ(cangen.Wait(std::chrono::seconds(1)), 0);
   const uint32_t dropped = bus->kernel_dropped() - dropped_before;
-  std::printf("storm: received %d, kernel dropped %u, %.0f frames/s\n", received, dropped,
+  std::printf("storm: received %d, kernel dropped %u, %.0f frames/s\n",
+              received,
+              dropped,
               received / seconds);
   EXPECT_EQ(static_cast<uint64_t>(received) + dropped, static_cast<uint64_t>(kFrames));
   if (dropped == 0) {

@@ -6,9 +6,12 @@ namespace {
 constexpr char kHexUpper[] = "0123456789ABCDEF";
 
 int HexValue(char c) {
-  if (c >= '0' && c <= '9') return c - '0';
-  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  if (c >= '0' && c <= '9')
+    return c - '0';
+  if (c >= 'a' && c <= 'f')
+    return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F')
+    return c - 'A' + 10;
   return -1;
 }
 
@@ -42,9 +45,11 @@ std::string_view Describe(CanTextError e) {
   return "unknown error";
 }
 
-Result<CanFrame, CanTextError> MakeCanFrame(uint32_t id, std::initializer_list<uint8_t> bytes,
+Result<CanFrame, CanTextError> MakeCanFrame(uint32_t id,
+                                            std::initializer_list<uint8_t> bytes,
                                             bool extended) {
-  if (bytes.size() > kMaxCanDataLen) return Unexpected(CanTextError::kTooLong);
+  if (bytes.size() > kMaxCanDataLen)
+    return Unexpected(CanTextError::kTooLong);
   if (id > (extended ? kMaxExtendedId : kMaxStandardId)) {
     return Unexpected(CanTextError::kIdOutOfRange);
   }
@@ -53,7 +58,8 @@ Result<CanFrame, CanTextError> MakeCanFrame(uint32_t id, std::initializer_list<u
   f.extended = extended;
   f.len = static_cast<uint8_t>(bytes.size());
   uint8_t i = 0;
-  for (uint8_t b : bytes) f.data[i++] = b;
+  for (uint8_t b : bytes)
+    f.data[i++] = b;
   return f;
 }
 
@@ -64,27 +70,33 @@ std::string ToString(const CanFrame& frame) {
   out.push_back('#');
   if (frame.rtr) {
     out.push_back('R');
-    if (frame.len > 0 && frame.len <= kMaxCanDataLen) out.push_back(kHexUpper[frame.len]);
+    if (frame.len > 0 && frame.len <= kMaxCanDataLen)
+      out.push_back(kHexUpper[frame.len]);
     return out;
   }
-  for (uint8_t i = 0; i < frame.len && i < kMaxCanDataLen; ++i) AppendHex(out, frame.data[i], 2);
+  for (uint8_t i = 0; i < frame.len && i < kMaxCanDataLen; ++i)
+    AppendHex(out, frame.data[i], 2);
   return out;
 }
 
 Result<CanFrame, CanTextError> ParseCanFrame(std::string_view text) {
   const size_t hash = text.find('#');
-  if (hash == std::string_view::npos) return Unexpected(CanTextError::kMissingSeparator);
+  if (hash == std::string_view::npos)
+    return Unexpected(CanTextError::kMissingSeparator);
   const std::string_view id_text = text.substr(0, hash);
   std::string_view rest = text.substr(hash + 1);
-  if (!rest.empty() && rest.front() == '#') return Unexpected(CanTextError::kCanFdUnsupported);
+  if (!rest.empty() && rest.front() == '#')
+    return Unexpected(CanTextError::kCanFdUnsupported);
 
   CanFrame f;
-  if (id_text.size() != 3 && id_text.size() != 8) return Unexpected(CanTextError::kBadId);
+  if (id_text.size() != 3 && id_text.size() != 8)
+    return Unexpected(CanTextError::kBadId);
   f.extended = id_text.size() == 8;
   uint32_t id = 0;
   for (char c : id_text) {
     const int v = HexValue(c);
-    if (v < 0) return Unexpected(CanTextError::kBadId);
+    if (v < 0)
+      return Unexpected(CanTextError::kBadId);
     id = (id << 4) | static_cast<uint32_t>(v);
   }
   if (id > (f.extended ? kMaxExtendedId : kMaxStandardId)) {
@@ -95,7 +107,8 @@ Result<CanFrame, CanTextError> ParseCanFrame(std::string_view text) {
   if (!rest.empty() && (rest.front() == 'R' || rest.front() == 'r')) {
     f.rtr = true;
     rest.remove_prefix(1);
-    if (rest.empty()) return f;
+    if (rest.empty())
+      return f;
     if (rest.size() != 1 || rest[0] < '0' || rest[0] > '8') {
       return Unexpected(CanTextError::kBadRtrLength);
     }
@@ -110,13 +123,16 @@ Result<CanFrame, CanTextError> ParseCanFrame(std::string_view text) {
       continue;
     }
     const int hi = HexValue(rest[i]);
-    if (hi < 0) return Unexpected(CanTextError::kBadHex);
-    if (i + 1 >= rest.size()) return Unexpected(CanTextError::kOddDigits);
+    if (hi < 0)
+      return Unexpected(CanTextError::kBadHex);
+    if (i + 1 >= rest.size())
+      return Unexpected(CanTextError::kOddDigits);
     const int lo = HexValue(rest[i + 1]);
     if (lo < 0) {
       return Unexpected(rest[i + 1] == '.' ? CanTextError::kOddDigits : CanTextError::kBadHex);
     }
-    if (f.len == kMaxCanDataLen) return Unexpected(CanTextError::kTooLong);
+    if (f.len == kMaxCanDataLen)
+      return Unexpected(CanTextError::kTooLong);
     f.data[f.len++] = static_cast<uint8_t>((hi << 4) | lo);
     i += 2;
   }

@@ -44,7 +44,8 @@ enum class CanTextError : uint8_t {
 std::string_view Describe(CanTextError e);
 
 /// Builds a data frame. Returns false-y (kTooLong) when more than 8 bytes are given.
-Result<CanFrame, CanTextError> MakeCanFrame(uint32_t id, std::initializer_list<uint8_t> bytes,
+Result<CanFrame, CanTextError> MakeCanFrame(uint32_t id,
+                                            std::initializer_list<uint8_t> bytes,
                                             bool extended = false);
 
 /// Formats `frame` exactly as can-utils' cansend accepts and `candump -L` prints it:

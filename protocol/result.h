@@ -27,10 +27,9 @@ class [[nodiscard]] Result {
   using value_type = T;
   using error_type = E;
 
-  constexpr Result()
-    requires std::is_default_constructible_v<T>
+  constexpr Result() requires std::is_default_constructible_v<T>
       : storage_(std::in_place_index<0>) {}
-  constexpr Result(const T& v) : storage_(std::in_place_index<0>, v) {}  // NOLINT(implicit)
+  constexpr Result(const T& v) : storage_(std::in_place_index<0>, v) {}        // NOLINT(implicit)
   constexpr Result(T&& v) : storage_(std::in_place_index<0>, std::move(v)) {}  // NOLINT
   template <typename G>
   constexpr Result(const Unexpected<G>& u)  // NOLINT(implicit)
@@ -66,7 +65,8 @@ class [[nodiscard]] Result {
 
  private:
   static constexpr void Check(bool ok) {
-    if (!ok) std::abort();
+    if (!ok)
+      std::abort();
   }
   std::variant<T, E> storage_;
 };
@@ -86,10 +86,12 @@ class [[nodiscard]] Result<void, E> {
   constexpr bool has_value() const { return !has_error_; }
   constexpr explicit operator bool() const { return has_value(); }
   constexpr void value() const {
-    if (has_error_) std::abort();
+    if (has_error_)
+      std::abort();
   }
   constexpr const E& error() const {
-    if (!has_error_) std::abort();
+    if (!has_error_)
+      std::abort();
     return error_;
   }
 
@@ -105,29 +107,29 @@ class [[nodiscard]] Result<void, E> {
 
 /// Returns the error of `expr` (a Result) from the enclosing function, which must return a
 /// Result with the same error type.
-#define GW_TRY(expr)                                      \
-  do {                                                    \
-    auto&& gw_try_result_ = (expr);                       \
-    if (!gw_try_result_.has_value()) {                    \
-      return ::tvs::Unexpected(gw_try_result_.error());   \
-    }                                                     \
+#define GW_TRY(expr)                                    \
+  do {                                                  \
+    auto&& gw_try_result_ = (expr);                     \
+    if (!gw_try_result_.has_value()) {                  \
+      return ::tvs::Unexpected(gw_try_result_.error()); \
+    }                                                   \
   } while (false)
 
 /// `GW_TRY_ASSIGN(auto x, Foo());` declares/assigns x from Foo()'s value or returns its error.
 #define GW_TRY_ASSIGN(lhs, expr) GW_TRY_ASSIGN_IMPL_(GW_CONCAT_(gw_try_tmp_, __LINE__), lhs, expr)
-#define GW_TRY_ASSIGN_IMPL_(tmp, lhs, expr)   \
-  auto tmp = (expr);                          \
-  if (!tmp.has_value()) {                     \
-    return ::tvs::Unexpected(tmp.error());    \
-  }                                           \
+#define GW_TRY_ASSIGN_IMPL_(tmp, lhs, expr) \
+  auto tmp = (expr);                        \
+  if (!tmp.has_value()) {                   \
+    return ::tvs::Unexpected(tmp.error());  \
+  }                                         \
   lhs = std::move(tmp).value()
 
 /// Fatal check for broken invariants (programmer errors), never for bad input.
-#define GW_CHECK(cond)                                                                 \
-  do {                                                                                 \
-    if (!(cond)) {                                                                     \
-      ::tvs::internal::CheckFailed(#cond, __FILE__, __LINE__);                         \
-    }                                                                                  \
+#define GW_CHECK(cond)                                         \
+  do {                                                         \
+    if (!(cond)) {                                             \
+      ::tvs::internal::CheckFailed(#cond, __FILE__, __LINE__); \
+    }                                                          \
   } while (false)
 
 namespace tvs::internal {

@@ -9,12 +9,13 @@
 namespace tvs::testing {
 
 MATCHER(IsOk, "is a value") {
-  if (arg.has_value()) return true;
+  if (arg.has_value())
+    return true;
   *result_listener << "holds error " << ::testing::PrintToString(arg.error());
   return false;
 }
 
-MATCHER_P(IsOkAndHolds, m, "holds a value that " + ::testing::DescribeMatcher<decltype(m)>(m)) {
+MATCHER_P(IsOkAndHolds, m, "holds a value that matches") {
   if (!arg.has_value()) {
     *result_listener << "holds error " << ::testing::PrintToString(arg.error());
     return false;
@@ -27,7 +28,8 @@ MATCHER_P(IsError, e, "holds error " + ::testing::PrintToString(e)) {
     *result_listener << "holds a value";
     return false;
   }
-  if (arg.error() == e) return true;
+  if (arg.error() == e)
+    return true;
   *result_listener << "holds error " << ::testing::PrintToString(arg.error());
   return false;
 }

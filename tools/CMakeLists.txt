@@ -1,1 +1,3 @@
-# tools/: see DESIGN.md "Layout".
+# tools/: command-line tools and benchmarks. Each tool is one target into build*/bin/.
+add_executable(can-storm-bench can_storm_bench.cpp)
+target_link_libraries(can-storm-bench PRIVATE gw_sys gw_test_support)

@@ -1,2 +1,2 @@
-# Test-only helpers shared by integration tests (subprocesses, vcan fixtures).
+#Test - only helpers shared by integration tests(subprocesses, vcan fixtures).
 add_library(gw_test_support STATIC subprocess.cpp vcan.cpp)

@@ -28,16 +28,21 @@ int MillisLeft(Clock::time_point deadline) {
 
 Subprocess::Subprocess(std::vector<std::string> argv, bool merge_stderr) {
   int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) Die("pipe2");
+  if (::pipe2(fds, O_CLOEXEC) != 0)
+    Die("pipe2");
   pid_ = ::fork();
-  if (pid_ < 0) Die("fork");
+  if (pid_ < 0)
+    Die("fork");
   if (pid_ == 0) {
     ::dup2(fds[1], STDOUT_FILENO);
-    if (merge_stderr) ::dup2(fds[1], STDERR_FILENO);
+    if (merge_stderr)
+      ::dup2(fds[1], STDERR_FILENO);
     const int devnull = ::open("/dev/null", O_RDONLY);
-    if (devnull >= 0) ::dup2(devnull, STDIN_FILENO);
+    if (devnull >= 0)
+      ::dup2(devnull, STDIN_FILENO);
     std::vector<char*> args;
-    for (auto& a : argv) args.push_back(a.data());
+    for (auto& a : argv)
+      args.push_back(a.data());
     args.push_back(nullptr);
     ::execvp(args[0], args.data());
     std::fprintf(stderr, "exec %s failed\n", args[0]);
@@ -53,7 +58,8 @@ Subprocess::~Subprocess() {
     int st;
     ::waitpid(pid_, &st, 0);
   }
-  if (out_fd_ >= 0) ::close(out_fd_);
+  if (out_fd_ >= 0)
+    ::close(out_fd_);
 }
 
 std::optional<std::string> Subprocess::ReadLine(std::chrono::milliseconds timeout) {
@@ -66,15 +72,18 @@ std::optional<std::string> Subprocess::ReadLine(std::chrono::milliseconds timeou
       return line;
     }
     if (eof_) {
-      if (buffer_.empty()) return std::nullopt;
+      if (buffer_.empty())
+        return std::nullopt;
       std::string line;
       line.swap(buffer_);
       return line;
     }
     pollfd p{out_fd_, POLLIN, 0};
     const int r = ::poll(&p, 1, MillisLeft(deadline));
-    if (r == 0) return std::nullopt;
-    if (r < 0) continue;
+    if (r == 0)
+      return std::nullopt;
+    if (r < 0)
+      continue;
     char chunk[4096];
     const ssize_t n = ::read(out_fd_, chunk, sizeof chunk);
     if (n <= 0) {
@@ -86,7 +95,8 @@ std::optional<std::string> Subprocess::ReadLine(std::chrono::milliseconds timeou
 }
 
 std::optional<int> Subprocess::Wait(std::chrono::milliseconds timeout) {
-  if (status_) return status_;
+  if (status_)
+    return status_;
   const auto deadline = Clock::now() + timeout;
   for (;;) {
     int st = 0;
@@ -95,20 +105,25 @@ std::optional<int> Subprocess::Wait(std::chrono::milliseconds timeout) {
       status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
       return status_;
     }
-    if (Clock::now() >= deadline) return std::nullopt;
+    if (Clock::now() >= deadline)
+      return std::nullopt;
     ::usleep(2000);
   }
 }
 
 void Subprocess::Signal(int sig) {
-  if (!status_) ::kill(pid_, sig);
+  if (!status_)
+    ::kill(pid_, sig);
 }
 
-int RunCommand(std::vector<std::string> argv, std::chrono::milliseconds timeout, std::string* output) {
+int RunCommand(std::vector<std::string> argv,
+               std::chrono::milliseconds timeout,
+               std::string* output) {
   Subprocess p(std::move(argv), /*merge_stderr=*/true);
   const auto deadline = Clock::now() + timeout;
   while (auto line = p.ReadLine(std::chrono::milliseconds(MillisLeft(deadline)))) {
-    if (output) *output += *line + "\n";
+    if (output)
+      *output += *line + "\n";
   }
   auto st = p.Wait(std::chrono::milliseconds(MillisLeft(deadline)));
   return st ? *st : -1;

@@ -41,8 +41,8 @@ class Subprocess {
 /// Runs argv to completion (output discarded unless `output` is given); returns the exit
 /// status, or -1 if it did not finish within `timeout` (then it is killed).
 int RunCommand(std::vector<std::string> argv,
-        std::chrono::milliseconds timeout = std::chrono::seconds(30),
-        std::string* output = nullptr);
+               std::chrono::milliseconds timeout = std::chrono::seconds(30),
+               std::string* output = nullptr);
 
 /// True when `program` is found in PATH.
 bool HaveProgram(const std::string& program);

@@ -27,7 +27,8 @@ Candump::Candump(const std::string& iface, const std::string& filters, uint32_t 
   for (int attempt = 0; attempt < 200 && !ready_; ++attempt) {
     Cansend(iface, probe_);
     while (auto line = proc_->ReadLine(std::chrono::milliseconds(50))) {
-      if (FrameText(*line) == probe_) ready_ = true;
+      if (FrameText(*line) == probe_)
+        ready_ = true;
     }
   }
 }
@@ -37,11 +38,14 @@ std::string Candump::NextFrame(std::chrono::milliseconds timeout) {
   for (;;) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
         deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) return "";
+    if (left.count() <= 0)
+      return "";
     auto line = proc_->ReadLine(left);
-    if (!line) return "";
+    if (!line)
+      return "";
     const std::string text = FrameText(*line);
-    if (text != probe_) return text;
+    if (text != probe_)
+      return text;
   }
 }
 

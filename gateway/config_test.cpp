@@ -1,0 +1,119 @@
+#include "gateway/config.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+
+#include "protocol/result_matchers.h"
+
+namespace tvs::gateway {
+namespace {
+
+using ::tvs::testing::IsOk;
+
+Result<CommandLine, std::string> Parse(std::vector<const char*> args) {
+  args.insert(args.begin(), "tvs-gatewayd");
+  return ParseCommandLine(static_cast<int>(args.size()), args.data());
+}
+
+TEST(GatewayConfig, CommandLine_SetsEveryOption) {
+  auto r = Parse({"--can",
+                  "vcan0",
+                  "--node-id",
+                  "5",
+                  "--backend",
+                  "sim",
+                  "--heartbeat-ms",
+                  "250",
+                  "--store",
+                  "/tmp/p.bin",
+                  "--log-level",
+                  "debug"});
+  ASSERT_THAT(r, IsOk());
+  const GatewayConfig& c = r.value().config;
+  EXPECT_EQ(c.can_interface, "vcan0");
+  EXPECT_EQ(c.node_id, 5);
+  EXPECT_EQ(c.backend, "sim");
+  EXPECT_EQ(c.heartbeat_ms, 250);
+  EXPECT_EQ(c.store_path, "/tmp/p.bin");
+  EXPECT_EQ(c.log_level, LogLevel::kDebug);
+  EXPECT_FALSE(r.value().print_eds);
+}
+
+TEST(GatewayConfig, BadValues_GiveClearMessages) {
+  EXPECT_EQ(Parse({"--node-id", "0"}).error(), "node id 0 is not in 1..127");
+  EXPECT_EQ(Parse({"--node-id", "128"}).error(), "node id 128 is not in 1..127");
+  EXPECT_EQ(Parse({"--backend", "usb"}).error(),
+            "backend 'usb' is not one of none, sim, serial:DEVICE[@BAUD]");
+  EXPECT_EQ(Parse({"--heartbeat-ms", "70000"}).error(), "--heartbeat-ms 70000 is not in 0..65535");
+  EXPECT_EQ(Parse({"--config", "/nonexistent.toml"}).error(),
+            "cannot read config file /nonexistent.toml");
+  EXPECT_NE(Parse({"--bogus"}).error().find("--bogus"), std::string::npos);
+}
+
+TEST(GatewayConfig, Help_IsReportedNotExited) {
+  auto r = Parse({"--help"});
+  ASSERT_THAT(r, IsOk());
+  EXPECT_TRUE(r.value().show_help);
+  EXPECT_NE(r.value().help_text.find("--node-id"), std::string::npos);
+}
+
+TEST(GatewayConfig, Toml_AppliesAllKeys) {
+  GatewayConfig c;
+  ASSERT_THAT(ApplyConfigToml(R"(
+[can]
+interface = "can1"
+node_id = 12
+heartbeat_ms = 100
+[backend]
+kind = "serial:/dev/ttyACM0@1000000"
+[store]
+path = "/var/lib/tvs/params.bin"
+[log]
+level = "warning"
+[lock]
+read_only = [0x607D, 0x6065]
+)",
+                              "gw.toml",
+                              c),
+              IsOk());
+  EXPECT_EQ(c.can_interface, "can1");
+  EXPECT_EQ(c.node_id, 12);
+  EXPECT_EQ(c.heartbeat_ms, 100);
+  EXPECT_EQ(c.backend, "serial:/dev/ttyACM0@1000000");
+  EXPECT_EQ(c.store_path, "/var/lib/tvs/params.bin");
+  EXPECT_EQ(c.log_level, LogLevel::kWarning);
+  EXPECT_EQ(c.read_only_objects, (std::vector<uint16_t>{0x607D, 0x6065}));
+}
+
+TEST(GatewayConfig, Toml_ErrorsNameFileLineAndKey) {
+  GatewayConfig c;
+  EXPECT_EQ(ApplyConfigToml("[can]\nnode_idd = 3\n", "gw.toml", c).error(),
+            "gw.toml:2: unknown key 'can.node_idd'");
+  EXPECT_EQ(ApplyConfigToml("[can]\nnode_id = \"3\"\n", "gw.toml", c).error(),
+            "gw.toml: 'can.node_id' must be an integer");
+  EXPECT_EQ(ApplyConfigToml("[can]\nnode_id = 300\n", "gw.toml", c).error(),
+            "gw.toml: node id 300 is not in 1..127");
+  EXPECT_EQ(ApplyConfigToml("[lock]\nread_only = [1]\n", "gw.toml", c).error(),
+            "gw.toml: 'lock.read_only' must be an array of object indices 0x1000..0xFFFF");
+  const auto syntax = ApplyConfigToml("[can\n", "gw.toml", c);
+  ASSERT_FALSE(syntax.has_value());
+  EXPECT_EQ(syntax.error().rfind("gw.toml:1: ", 0), 0u) << syntax.error();
+  // A failed file leaves values applied before the bad key as they were, and defaults stay.
+  EXPECT_EQ(c.node_id, 1);
+}
+
+TEST(GatewayConfig, FileThenCommandLine_CommandLineWins) {
+  const std::string path = "/tmp/tvs-config-test.toml";
+  { std::ofstream(path) << "[can]\ninterface = \"can7\"\nnode_id = 9\n"; }
+  auto r = Parse({"--config", path.c_str(), "--node-id", "3"});
+  std::remove(path.c_str());
+  ASSERT_THAT(r, IsOk());
+  EXPECT_EQ(r.value().config.can_interface, "can7");
+  EXPECT_EQ(r.value().config.node_id, 3);
+  EXPECT_EQ(r.value().config.config_file, path);
+}
+
+}  // namespace
+}  // namespace tvs::gateway
