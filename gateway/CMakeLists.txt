@@ -5,13 +5,15 @@ add_library(gw_sys STATIC
   socketcan_bus.cpp
   event_loop.cpp
   atomic_file.cpp
-  log.cpp)
+  log.cpp
+  posix_serial_port.cpp)
 find_package(fmt REQUIRED)
 target_link_libraries(gw_sys PUBLIC gw_protocol fmt::fmt)
 
 gw_add_gtest(gateway_test
   SOURCES can_tx_queue_test.cpp event_loop_test.cpp atomic_file_test.cpp
-  LIBS gw_sys)
+    posix_serial_port_test.cpp
+  LIBS gw_sys util)
 
 gw_add_gtest(socketcan_bus_test
   SOURCES socketcan_bus_test.cpp
