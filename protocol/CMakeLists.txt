@@ -12,6 +12,7 @@ gw_add_gtest(protocol_test
 # Sub-modules own their CMake files: protocol/canopen/canopen.cmake (CiA 301 node core)
 # and protocol/link/CMakeLists.txt (serial link codec, shared with firmware).
 include(canopen/canopen.cmake OPTIONAL)
+include(canopen/eds.cmake OPTIONAL)  # EDS + OD reference generators (gw_canopen_eds)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/link/CMakeLists.txt)
   add_subdirectory(link)
 endif()
