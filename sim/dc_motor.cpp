@@ -1,0 +1,70 @@
+#include "sim/dc_motor.h"
+
+#include <cmath>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "protocol/result.h"
+
+namespace tvs::sim {
+
+DcMotor::DcMotor() : DcMotor(Params{}) {}
+
+DcMotor::DcMotor(const Params& params) : params_(params) {
+  GW_CHECK(params_.resistance_Ohm > 0.0);
+  GW_CHECK(params_.inductance_H > 0.0);
+  GW_CHECK(params_.inertia_kg_m2 > 0.0);
+}
+
+const DcMotor::Discretisation& DcMotor::Lookup(double dt_s, double series_Ohm) {
+  for (int k = 0; k < kCacheSize; ++k) {
+    const Discretisation& d = cache_[(last_hit_ + k) % kCacheSize];
+    if (d.dt_s == dt_s && d.series_Ohm == series_Ohm) {
+      last_hit_ = (last_hit_ + k) % kCacheSize;
+      return d;
+    }
+  }
+  // Van Loan: exp([[A, B], [0, 0]]·h) = [[Φ, Γ], [0, I]], exact for inputs held over h.
+  const Params& p = params_;
+  Eigen::Matrix<double, 5, 5> m = Eigen::Matrix<double, 5, 5>::Zero();
+  const double r = p.resistance_Ohm + series_Ohm;
+  m(0, 0) = -r / p.inductance_H;
+  m(0, 1) = -p.back_emf_constant_V_s_per_rad / p.inductance_H;
+  m(1, 0) = p.torque_constant_Nm_per_A / p.inertia_kg_m2;
+  m(1, 1) = -p.viscous_Nm_s_per_rad / p.inertia_kg_m2;
+  m(2, 1) = 1.0;
+  m(0, 3) = 1.0 / p.inductance_H;    // input 0: terminal voltage
+  m(1, 4) = -1.0 / p.inertia_kg_m2;  // input 1: load torque
+  const Eigen::Matrix<double, 5, 5> e = (m * dt_s).exp();
+
+  Discretisation& slot = cache_[next_slot_];
+  last_hit_ = next_slot_;
+  next_slot_ = (next_slot_ + 1) % kCacheSize;
+  slot.dt_s = dt_s;
+  slot.series_Ohm = series_Ohm;
+  slot.phi = e.topLeftCorner<3, 3>();
+  slot.gamma = e.block<3, 2>(0, 3);
+  slot.locked_decay = std::exp(-dt_s * r / p.inductance_H);
+  ++discretisation_count_;
+  return slot;
+}
+
+void DcMotor::Step(double dt_s, double source_V, double load_Nm, double series_Ohm) {
+  const Discretisation& d = Lookup(dt_s, series_Ohm);
+  const Eigen::Vector2d u(source_V, load_Nm);
+  state_.x = d.phi * state_.x + d.gamma * u;
+}
+
+double DcMotor::VoltageToReachCurrent(double dt_s, double target_current_A, double load_Nm) {
+  const Discretisation& d = Lookup(dt_s, 0.0);
+  // Γ(0,0) = ∫ Φ(0,0) dt / L > 0 for dt > 0, so the division is safe.
+  return (target_current_A - d.phi.row(0).dot(state_.x) - d.gamma(0, 1) * load_Nm) / d.gamma(0, 0);
+}
+
+void DcMotor::StepLocked(double dt_s, double source_V, double series_Ohm) {
+  const Discretisation& d = Lookup(dt_s, series_Ohm);
+  const double a = d.locked_decay;
+  state_.x(0) = state_.x(0) * a + (source_V / (params_.resistance_Ohm + series_Ohm)) * (1.0 - a);
+  state_.x(1) = 0.0;
+}
+
+}  // namespace tvs::sim

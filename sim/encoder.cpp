@@ -1,0 +1,76 @@
+#include "sim/encoder.h"
+
+#include <cmath>
+#include <numbers>
+
+#include "protocol/result.h"
+
+namespace tvs::sim {
+namespace {
+
+// Floor division toward −∞ for a positive divisor.
+int64_t FloorDiv(int64_t a, int64_t b) {
+  const int64_t q = a / b;
+  return (a % b != 0 && a < 0) ? q - 1 : q;
+}
+
+}  // namespace
+
+Encoder::Encoder() : Encoder(Params{}) {}
+
+Encoder::Encoder(const Params& params, double angle_rad)
+    : params_(params), rng_(params.noise_seed) {
+  GW_CHECK(params_.lines_per_rev > 0);
+  GW_CHECK(params_.index_count >= 0 && params_.index_count < counts_per_rev());
+  Reset(angle_rad);
+}
+
+int64_t Encoder::CountsAt(double angle_rad) const {
+  return static_cast<int64_t>(
+      std::floor(angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi))));
+}
+
+int64_t Encoder::NoisyCounts(double angle_rad) {
+  if (params_.noise_std_counts <= 0.0) {
+    return CountsAt(angle_rad);
+  }
+  // Box-Muller from the raw engine output: the engine's sequence is fixed by the standard,
+  // std::normal_distribution's is not, so this is reproducible across standard libraries.
+  const double u1 = (static_cast<double>(rng_() >> 11) + 1.0) * 0x1.0p-53;  // (0, 1]
+  const double u2 = static_cast<double>(rng_() >> 11) * 0x1.0p-53;          // [0, 1)
+  const double n = std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+  const double counts =
+      angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi)) + n * params_.noise_std_counts;
+  return static_cast<int64_t>(std::floor(counts));
+}
+
+Encoder::Reading Encoder::Update(double angle_rad) {
+  const int64_t previous = count_;
+  count_ = NoisyCounts(angle_rad);
+  Reading reading;
+  reading.counts = counts();
+  if (count_ == previous) {
+    return reading;  // the common case at 256 µs / 32 µs: no division needed
+  }
+  const int64_t n = counts_per_rev();
+  // Index states are index_count + k·n. Moving up, the ones entered lie in (previous, now];
+  // moving down, in [now, previous). Take the last one entered.
+  if (count_ > previous) {
+    const int64_t k = FloorDiv(count_ - params_.index_count, n);
+    const int64_t last = params_.index_count + k * n;
+    if (last > previous) {
+      reading.index_counts = static_cast<int32_t>(static_cast<uint32_t>(last));
+    }
+  } else if (count_ < previous) {
+    const int64_t k = FloorDiv(count_ - params_.index_count + n - 1, n);  // ceil
+    const int64_t last = params_.index_count + k * n;
+    if (last < previous) {
+      reading.index_counts = static_cast<int32_t>(static_cast<uint32_t>(last));
+    }
+  }
+  return reading;
+}
+
+void Encoder::Reset(double angle_rad) { count_ = CountsAt(angle_rad); }
+
+}  // namespace tvs::sim
