@@ -1,0 +1,297 @@
+#include "firmware/core/link_handler.h"
+
+#include "protocol/link/crc16.h"
+
+namespace tvs {
+namespace firmware {
+
+namespace link = protocol::link;
+
+namespace {
+
+size_t Error(const link::MessageView& v,
+             link::ErrorCode code,
+             uint8_t detail,
+             uint8_t* reply,
+             size_t capacity) {
+  link::ErrorReply e;
+  e.request_type = v.header.type;
+  e.code = code;
+  e.detail = detail;
+  return link::Encode(e, v.header.sequence, reply, capacity);
+}
+
+uint8_t ClampToByte(size_t n) { return n > 0xFF ? 0xFF : static_cast<uint8_t>(n); }
+
+// Bytes per Poll() taken from the UART before telemetry gets its turn: one worst-case frame,
+// so a flood of input delays telemetry by at most one frame's worth of decoding.
+constexpr size_t kMaxRxBytesPerPoll = link::kMaxEncodedFrameSize;
+
+}  // namespace
+
+LinkHandler::LinkHandler(Hal& hal, Lm629Bus& bus, const DeviceConfig& config)
+    : hal_(hal),
+      bus_(bus),
+      config_(config),
+      decoder_(rx_buffer_, sizeof rx_buffer_),
+      cache_(cache_storage_, sizeof cache_storage_) {
+  if (config_.chip_count < 1 || config_.chip_count > link::kMaxChips) {
+    config_.chip_count = 1;
+  }
+}
+
+void LinkHandler::Start() {
+  bus_.Init();
+  const size_t n = EncodeHello(0, reply_, sizeof reply_);
+  SendContent(reply_, n);
+}
+
+void LinkHandler::Poll() {
+  uint8_t byte = 0;
+  for (size_t i = 0; i < kMaxRxBytesPerPoll && hal_.UartRead(&byte); ++i) {
+    switch (decoder_.Process(byte)) {
+      case link::DecodeStatus::kNeedMore:
+        break;
+      case link::DecodeStatus::kFrame:
+        OnFrame(decoder_.content(), decoder_.content_size());
+        break;
+      case link::DecodeStatus::kTooLong:
+        ++stats_.too_long;
+        break;
+      case link::DecodeStatus::kBadCrc:
+      case link::DecodeStatus::kTooShort:
+      case link::DecodeStatus::kBadEscape:
+        // Dropped silently: the sequence number cannot be trusted; the host retries.
+        ++stats_.bad_frames;
+        break;
+    }
+  }
+  MaybeSendTelemetry(hal_.NowUs());
+}
+
+void LinkHandler::OnFrame(const uint8_t* content, size_t size) {
+  link::MessageView v;
+  if (link::ParseMessage(content, size, &v) != link::CodecStatus::kOk) {
+    return;  // unreachable: the decoder only delivers 3..kMaxContentSize bytes
+  }
+  const bool hello = v.header.type == link::MessageType::kHelloRequest;
+  const uint16_t request_crc = link::Crc16(content, size);
+  if (!hello) {
+    size_t cached_size = 0;
+    const uint8_t* cached = cache_.Find(v.header.sequence, request_crc, &cached_size);
+    if (cached != nullptr) {
+      ++stats_.duplicates;
+      SendContent(cached, cached_size);
+      return;
+    }
+  }
+  ++stats_.requests;
+  const size_t n = Execute(v, reply_, sizeof reply_);
+  if (hello) {
+    cache_.Clear();
+  } else {
+    cache_.Store(v.header.sequence, request_crc, reply_, n);
+  }
+  SendContent(reply_, n);
+}
+
+size_t LinkHandler::Execute(const link::MessageView& v, uint8_t* reply, size_t capacity) {
+  if (!link::IsRequest(v.header.type)) {
+    return Error(v, link::ErrorCode::kUnknownRequest, 0, reply, capacity);
+  }
+  if (v.header.type == link::MessageType::kHelloRequest) {
+    telemetry_enabled_ = false;  // a new host session starts quiet
+    return EncodeHello(v.header.sequence, reply, capacity);
+  }
+  if (v.header.version != link::kProtocolVersion) {
+    return Error(v, link::ErrorCode::kUnsupportedVersion, link::kProtocolVersion, reply, capacity);
+  }
+  switch (v.header.type) {
+    case link::MessageType::kTransactionRequest:
+      return ExecuteTransaction(v, reply, capacity);
+    case link::MessageType::kResetChipRequest:
+      return ExecuteReset(v, reply, capacity);
+    case link::MessageType::kTelemetryControlRequest:
+      return ExecuteTelemetryControl(v, reply, capacity);
+    default:
+      return Error(v, link::ErrorCode::kUnknownRequest, 0, reply, capacity);
+  }
+}
+
+size_t LinkHandler::EncodeHello(uint8_t sequence, uint8_t* reply, size_t capacity) const {
+  link::HelloReply h;
+  h.protocol_version = link::kProtocolVersion;
+  h.firmware_major = kFirmwareMajor;
+  h.firmware_minor = kFirmwareMinor;
+  h.firmware_patch = kFirmwarePatch;
+  h.chip_count = config_.chip_count;
+  h.chip_clock_hz = config_.chip_clock_hz;
+  h.max_frame_size = link::kMaxFrameSize;
+  h.uart_baud = config_.uart_baud;
+  return link::Encode(h, sequence, reply, capacity);
+}
+
+size_t LinkHandler::ExecuteTransaction(const link::MessageView& v,
+                                       uint8_t* reply,
+                                       size_t capacity) {
+  if (v.payload_size < 1) {
+    return Error(v, link::ErrorCode::kBadLength, 0, reply, capacity);
+  }
+  const uint8_t chip = v.payload[0];
+  const uint8_t* ops = v.payload + 1;
+  const size_t ops_size = v.payload_size - 1;
+  size_t result_size = 0;
+  size_t bad_offset = 0;
+  // The whole batch is checked before the first bus cycle: a malformed batch never half-runs.
+  if (!link::ValidateOps(ops, ops_size, &result_size, &bad_offset)) {
+    return Error(v, link::ErrorCode::kBadOp, ClampToByte(bad_offset), reply, capacity);
+  }
+  if (chip >= config_.chip_count) {
+    return Error(v, link::ErrorCode::kBadChipIndex, config_.chip_count, reply, capacity);
+  }
+  if (1 + result_size > link::kMaxPayloadSize) {
+    return Error(v, link::ErrorCode::kReplyTooLong, 0, reply, capacity);
+  }
+  uint8_t results[link::kMaxPayloadSize - 1];
+  size_t r = 0;
+  link::OpReader reader(ops, ops_size);
+  link::Op op;
+  uint8_t index = 0;
+  for (; reader.Next(&op) == link::OpReader::Step::kOk; ++index) {
+    BusStatus s = BusStatus::kOk;
+    switch (op.kind) {
+      case link::OpKind::kWriteCommand:
+        s = bus_.WriteCommand(chip, op.command);
+        break;
+      case link::OpKind::kWriteData:
+        for (uint8_t w = 0; w < op.word_count && s == BusStatus::kOk; ++w) {
+          s = bus_.WriteWord(chip,
+                             static_cast<uint16_t>((op.words[2 * w] << 8) | op.words[2 * w + 1]));
+        }
+        break;
+      case link::OpKind::kReadData:
+        for (uint8_t w = 0; w < op.word_count && s == BusStatus::kOk; ++w) {
+          uint16_t word = 0;
+          s = bus_.ReadWord(chip, &word);
+          results[r++] = static_cast<uint8_t>(word >> 8);
+          results[r++] = static_cast<uint8_t>(word & 0xFFu);
+        }
+        break;
+      case link::OpKind::kReadStatus:
+        results[r++] = bus_.ReadStatus(chip);
+        break;
+    }
+    if (s != BusStatus::kOk) {
+      return Error(v, link::ErrorCode::kChipBusyTimeout, index, reply, capacity);
+    }
+  }
+  link::TransactionReply t;
+  t.chip = chip;
+  t.results = results;
+  t.results_size = r;
+  return link::Encode(t, v.header.sequence, reply, capacity);
+}
+
+size_t LinkHandler::ExecuteReset(const link::MessageView& v, uint8_t* reply, size_t capacity) {
+  link::ResetChipRequest rq;
+  if (link::Decode(v, &rq) != link::CodecStatus::kOk) {
+    return Error(v, link::ErrorCode::kBadLength, ClampToByte(v.payload_size), reply, capacity);
+  }
+  if (rq.chip >= config_.chip_count) {
+    return Error(v, link::ErrorCode::kBadChipIndex, config_.chip_count, reply, capacity);
+  }
+  bus_.PulseReset(rq.chip);
+  link::ResetChipReply rp;
+  rp.chip = rq.chip;
+  rp.status = bus_.ReadStatus(rq.chip);
+  return link::Encode(rp, v.header.sequence, reply, capacity);
+}
+
+size_t LinkHandler::ExecuteTelemetryControl(const link::MessageView& v,
+                                            uint8_t* reply,
+                                            size_t capacity) {
+  if (v.payload_size != 3) {
+    return Error(v, link::ErrorCode::kBadLength, ClampToByte(v.payload_size), reply, capacity);
+  }
+  link::TelemetryControlRequest rq;
+  if (link::Decode(v, &rq) != link::CodecStatus::kOk || rq.rate_hz < link::kMinTelemetryRateHz ||
+      rq.rate_hz > link::kMaxTelemetryRateHz) {
+    return Error(v, link::ErrorCode::kBadArgument, 0, reply, capacity);
+  }
+  const bool was_enabled = telemetry_enabled_;
+  telemetry_enabled_ = rq.enabled;
+  telemetry_rate_hz_ = rq.rate_hz;
+  // Rounded to the nearest microsecond: 1 kHz -> 1000 µs, 3 Hz -> 333333 µs.
+  telemetry_period_us_ = (1000000UL + rq.rate_hz / 2) / rq.rate_hz;
+  if (rq.enabled && !was_enabled) {
+    telemetry_next_us_ = hal_.NowUs();  // first sample on the next Poll()
+  }
+  link::TelemetryControlReply rp;
+  rp.enabled = telemetry_enabled_;
+  rp.rate_hz = telemetry_rate_hz_;
+  return link::Encode(rp, v.header.sequence, reply, capacity);
+}
+
+void LinkHandler::ReadSample(uint8_t chip, link::ChipSample* s) {
+  s->chip = chip;
+  s->sample_counter = sample_counter_[chip]++;
+  uint32_t real = 0;
+  uint32_t desired = 0;
+  uint16_t velocity = 0;
+  uint16_t signals = 0;
+  uint8_t status = 0;
+  const bool ok =
+      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealPosition)) ==
+          BusStatus::kOk &&
+      bus_.ReadLong(chip, &real) == BusStatus::kOk &&
+      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadDesiredPosition)) ==
+          BusStatus::kOk &&
+      bus_.ReadLong(chip, &desired) == BusStatus::kOk &&
+      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealVelocity)) ==
+          BusStatus::kOk &&
+      bus_.ReadWord(chip, &velocity) == BusStatus::kOk &&
+      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadSignals)) == BusStatus::kOk &&
+      bus_.ReadWord(chip, &signals) == BusStatus::kOk &&
+      bus_.WaitNotBusy(chip, &status) == BusStatus::kOk;
+  if (!ok) {
+    s->error = link::ErrorCode::kChipBusyTimeout;
+    return;  // values stay zero: the host must not use them
+  }
+  s->error = link::ErrorCode::kNone;
+  s->real_position_counts = static_cast<int32_t>(real);
+  s->desired_position_counts = static_cast<int32_t>(desired);
+  s->real_velocity_counts_per_sample = static_cast<int16_t>(velocity);
+  s->signals = signals;
+  s->status = status;
+}
+
+void LinkHandler::MaybeSendTelemetry(uint32_t now_us) {
+  if (!telemetry_enabled_ || static_cast<int32_t>(now_us - telemetry_next_us_) < 0) {
+    return;
+  }
+  link::Telemetry t;
+  t.device_time_us = now_us;
+  t.sample_count = config_.chip_count;
+  for (uint8_t chip = 0; chip < config_.chip_count; ++chip) {
+    ReadSample(chip, &t.samples[chip]);
+  }
+  const size_t n = link::Encode(t, telemetry_sequence_++, reply_, sizeof reply_);
+  SendContent(reply_, n);
+  ++stats_.telemetry_sent;
+  telemetry_next_us_ += telemetry_period_us_;
+  if (static_cast<int32_t>(now_us - telemetry_next_us_) >= 0) {
+    // More than a period late: skip the missed slots instead of sending a burst.
+    ++stats_.telemetry_late;
+    telemetry_next_us_ = now_us + telemetry_period_us_;
+  }
+}
+
+void LinkHandler::SendContent(const uint8_t* content, size_t size) {
+  const size_t n = link::EncodeFrame(content, size, tx_, sizeof tx_);
+  if (n != 0) {
+    hal_.UartWrite(tx_, n);
+  }
+}
+
+}  // namespace firmware
+}  // namespace tvs

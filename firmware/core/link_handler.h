@@ -1,0 +1,96 @@
+// The firmware's link handler: decodes request frames from UART bytes, executes them on the
+// LM629s, replies, answers retries from the duplicate cache, and runs the telemetry scheduler
+// (docs/link-protocol.md, docs/firmware.md).
+//
+// Scheduling (one Poll() per main-loop turn): first every UART byte already received is
+// decoded and each complete request executed and answered; then at most one telemetry sample
+// (all fitted chips) is taken if one is due. A request therefore waits at most one telemetry
+// sample (0.42 ms of bus reads per chip, measured in simavr) and is never starved; telemetry never
+// bursts to catch up (a missed slot is skipped and counted), so requests cannot starve it either.
+//
+// Freestanding C++14 (avr-g++ 5.4): all buffers are members, no heap.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "firmware/core/hal.h"
+#include "firmware/core/lm629_bus.h"
+#include "protocol/link/frame.h"
+#include "protocol/link/messages.h"
+#include "protocol/link/reply_cache.h"
+
+namespace tvs {
+namespace firmware {
+
+/// Firmware version reported in the hello reply.
+constexpr uint8_t kFirmwareMajor = 0;
+constexpr uint8_t kFirmwareMinor = 1;
+constexpr uint8_t kFirmwarePatch = 0;
+
+struct DeviceConfig {
+  uint8_t chip_count = 1;            ///< 1 or 2 (values outside are clamped to 1..kMaxChips)
+  uint32_t chip_clock_hz = 8000000;  ///< the LM629 CLK crystal on the shield
+  uint32_t uart_baud = 1000000;
+};
+
+/// Counters for diagnostics (not on the wire yet).
+struct LinkStats {
+  uint16_t requests = 0;    ///< requests executed
+  uint16_t duplicates = 0;  ///< retries answered from the cache
+  uint16_t bad_frames = 0;  ///< kBadCrc + kTooShort + kBadEscape
+  uint16_t too_long = 0;    ///< kTooLong
+  uint16_t telemetry_sent = 0;
+  uint16_t telemetry_late = 0;  ///< due slots skipped because the loop was late
+};
+
+class LinkHandler {
+ public:
+  /// `hal` serves the UART and the clock; `bus` the LM629s. Both must outlive the handler.
+  LinkHandler(Hal& hal, Lm629Bus& bus, const DeviceConfig& config);
+
+  /// Puts the bus in its idle state and sends the boot announcement (hello reply, sequence 0).
+  void Start();
+
+  /// One main-loop turn: drain UART input (requests first), then telemetry if due.
+  void Poll();
+
+  const LinkStats& stats() const { return stats_; }
+  bool telemetry_enabled() const { return telemetry_enabled_; }
+  uint16_t telemetry_rate_hz() const { return telemetry_rate_hz_; }
+
+ private:
+  void OnFrame(const uint8_t* content, size_t size);
+  size_t Execute(const protocol::link::MessageView& v, uint8_t* reply, size_t capacity);
+  size_t ExecuteTransaction(const protocol::link::MessageView& v, uint8_t* reply, size_t capacity);
+  size_t ExecuteReset(const protocol::link::MessageView& v, uint8_t* reply, size_t capacity);
+  size_t ExecuteTelemetryControl(const protocol::link::MessageView& v,
+                                 uint8_t* reply,
+                                 size_t capacity);
+  size_t EncodeHello(uint8_t sequence, uint8_t* reply, size_t capacity) const;
+  void MaybeSendTelemetry(uint32_t now_us);
+  void ReadSample(uint8_t chip, protocol::link::ChipSample* sample);
+  void SendContent(const uint8_t* content, size_t size);
+
+  Hal& hal_;
+  Lm629Bus& bus_;
+  DeviceConfig config_;
+  LinkStats stats_;
+
+  uint8_t rx_buffer_[protocol::link::kMaxFrameSize];
+  protocol::link::Decoder decoder_;
+  uint8_t cache_storage_[protocol::link::kMaxContentSize];
+  protocol::link::ReplyCache cache_;
+  uint8_t reply_[protocol::link::kMaxContentSize];
+  uint8_t tx_[protocol::link::kMaxEncodedFrameSize];
+
+  bool telemetry_enabled_ = false;
+  uint16_t telemetry_rate_hz_ = 100;
+  uint32_t telemetry_period_us_ = 10000;
+  uint32_t telemetry_next_us_ = 0;
+  uint8_t telemetry_sequence_ = 0;
+  uint16_t sample_counter_[protocol::link::kMaxChips] = {};
+};
+
+}  // namespace firmware
+}  // namespace tvs
