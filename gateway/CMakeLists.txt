@@ -31,3 +31,12 @@ target_link_libraries(gw_config PUBLIC gw_sys PRIVATE tomlplusplus::tomlplusplus
 gw_add_gtest(gateway_config_test
   SOURCES config_test.cpp
   LIBS gw_config)
+
+# The daemon. libsystemd (Debian libsystemd-dev) for sd_notify / the watchdog of a
+# Type=notify unit; it is a no-op when not started by systemd.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+add_library(gw_daemon STATIC daemon.cpp)
+target_link_libraries(gw_daemon PUBLIC gw_config gw_canopen PRIVATE PkgConfig::SYSTEMD)
+add_executable(tvs-gatewayd main.cpp)
+target_link_libraries(tvs-gatewayd PRIVATE gw_daemon)

@@ -174,11 +174,14 @@ Result<void, SdoAbort> ObjectDictionary::Write(uint16_t index,
   if (!IsWritable(e->access))
     return Unexpected(SdoAbort::kReadOnly);
   Slot& slot = slots_[static_cast<size_t>(e - entries_.data())];
+  // A fixed-size object given any other length is "length of service parameter does not
+  // match" (0x06070010), as EPOS answers and issue #5 asks; 0x06070012 is kept for data
+  // that overflows a variable-size object.
+  if (IsNumeric(e->type) && data.size() != slot.capacity)
+    return Unexpected(SdoAbort::kTypeMismatch);
   if (data.size() > slot.capacity)
     return Unexpected(SdoAbort::kLengthTooHigh);
   if (IsNumeric(e->type)) {
-    if (data.size() < slot.capacity)
-      return Unexpected(SdoAbort::kLengthTooLow);
     const double v = DecodeOdNumber(e->type, data.data());
     if (e->type == OdDataType::kBoolean && v > 1)
       return Unexpected(SdoAbort::kInvalidValue);

@@ -85,8 +85,8 @@ class ObjectDictionary {
   /// Writes a value as a CANopen client does (SDO download, RPDO). Checks, in this order:
   /// - kNoObject / kNoSubIndex: see Lookup;
   /// - kReadOnly: access ro or const;
-  /// - kLengthTooHigh / kLengthTooLow: a fixed-size type given more / fewer bytes than its
-  ///   size; kLengthTooHigh: a string/domain longer than its capacity;
+  /// - kTypeMismatch (0x06070010): a fixed-size type given more or fewer bytes than its size;
+  /// - kLengthTooHigh: a string/domain longer than its capacity;
   /// - kInvalidValue: BOOLEAN other than 0/1, REAL32 NaN;
   /// - kValueTooHigh / kValueTooLow: above high_limit / below low_limit;
   /// - then the write hook, whose error is returned unchanged.

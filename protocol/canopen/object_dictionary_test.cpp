@@ -232,11 +232,11 @@ TEST(ObjectDictionary, Write_MissingObjectAndSub_Aborts) {
   EXPECT_THAT(od.Write(0x1200, 7, Bytes({0, 0, 0, 0})), IsError(SdoAbort::kNoSubIndex));
 }
 
-TEST(ObjectDictionary, Write_FixedSizeWrongLength_LengthTooHighOrTooLow) {
+TEST(ObjectDictionary, Write_FixedSizeWrongLength_TypeMismatch) {
   ObjectDictionary od = MakeOd();
-  EXPECT_THAT(od.Write(0x1017, 0, Bytes({1, 2, 3})), IsError(SdoAbort::kLengthTooHigh));
-  EXPECT_THAT(od.Write(0x1017, 0, Bytes({1})), IsError(SdoAbort::kLengthTooLow));
-  EXPECT_THAT(od.Write(0x1017, 0, Bytes({})), IsError(SdoAbort::kLengthTooLow));
+  EXPECT_THAT(od.Write(0x1017, 0, Bytes({1, 2, 3})), IsError(SdoAbort::kTypeMismatch));
+  EXPECT_THAT(od.Write(0x1017, 0, Bytes({1})), IsError(SdoAbort::kTypeMismatch));
+  EXPECT_THAT(od.Write(0x1017, 0, Bytes({})), IsError(SdoAbort::kTypeMismatch));
   EXPECT_EQ(od.Get<uint16_t>(0x1017, 0), 0u);
 }
 

@@ -145,11 +145,10 @@ Result<const OdEntry*, SdoAbort> SdoServer::StartDownload(uint16_t index,
   if (!IsWritable(e->access))
     return Unexpected(SdoAbort::kReadOnly);
   if (size_indicated) {
+    if (IsNumeric(e->type) && size != FixedSize(e->type))
+      return Unexpected(SdoAbort::kTypeMismatch);
     if (size > MaxSize(*e))
       return Unexpected(SdoAbort::kLengthTooHigh);
-    if (IsNumeric(e->type) && size < FixedSize(e->type)) {
-      return Unexpected(SdoAbort::kLengthTooLow);
-    }
   }
   entry_ = e;
   size_indicated_ = size_indicated;

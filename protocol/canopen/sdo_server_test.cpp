@@ -157,13 +157,13 @@ TEST_F(SdoServerTest, Download_ReadOnlyAndConst_AbortsReadOnly) {
   EXPECT_THAT(Send("601#2300100000000000"), ElementsAre("581#8000100002000106"));
 }
 
-TEST_F(SdoServerTest, Download_FourBytesIntoUnsigned16_AbortsLengthTooHigh) {
-  EXPECT_THAT(Send("601#23171000E8030000"), ElementsAre("581#8017100012000706"));
+TEST_F(SdoServerTest, Download_FourBytesIntoUnsigned16_AbortsTypeMismatch) {
+  EXPECT_THAT(Send("601#23171000E8030000"), ElementsAre("581#8017100010000706"));
   EXPECT_EQ(od_.Get<uint16_t>(0x1017, 0), 0u);
 }
 
-TEST_F(SdoServerTest, Download_OneByteIntoUnsigned16_AbortsLengthTooLow) {
-  EXPECT_THAT(Send("601#2F171000E8000000"), ElementsAre("581#8017100013000706"));
+TEST_F(SdoServerTest, Download_OneByteIntoUnsigned16_AbortsTypeMismatch) {
+  EXPECT_THAT(Send("601#2F171000E8000000"), ElementsAre("581#8017100010000706"));
 }
 
 TEST_F(SdoServerTest, Download_SegmentedSizeMismatch_AbortsTypeMismatch) {
