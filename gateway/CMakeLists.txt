@@ -36,7 +36,7 @@ gw_add_gtest(gateway_config_test
 # Type=notify unit; it is a no-op when not started by systemd.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-add_library(gw_daemon STATIC daemon.cpp)
-target_link_libraries(gw_daemon PUBLIC gw_config gw_canopen PRIVATE PkgConfig::SYSTEMD)
+add_library(gw_daemon STATIC daemon.cpp od_export.cpp)
+target_link_libraries(gw_daemon PUBLIC gw_config gw_canopen gw_canopen_eds PRIVATE PkgConfig::SYSTEMD)
 add_executable(tvs-gatewayd main.cpp)
 target_link_libraries(tvs-gatewayd PRIVATE gw_daemon)

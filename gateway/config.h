@@ -28,6 +28,7 @@ struct GatewayConfig {
 struct CommandLine {
   GatewayConfig config;
   bool print_eds = false;
+  bool print_od_markdown = false;
   bool show_help = false;
   std::string help_text;
 };

@@ -9,6 +9,7 @@
 
 #include "gateway/atomic_file.h"
 #include "gateway/log.h"
+#include "gateway/od_export.h"
 
 namespace tvs::gateway {
 namespace {
@@ -16,7 +17,6 @@ namespace {
 using protocol::CanFrame;
 using protocol::canopen::Node;
 using protocol::canopen::NodeCallbacks;
-using protocol::canopen::NodeConfig;
 using Clock = std::chrono::steady_clock;
 
 constexpr auto kReopenInterval = std::chrono::seconds(1);
@@ -66,9 +66,6 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
     return Unexpected(StartError{kExitUnavailable, "CAN interface: " + bus.error().Describe()});
   }
 
-  NodeConfig nc;
-  nc.node_id = config.node_id;
-  nc.heartbeat_ms = config.heartbeat_ms;
   NodeCallbacks cb;
   Daemon* self = d.get();
   cb.send = [self](const CanFrame& f) { self->Send(f); };
@@ -103,7 +100,7 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
       return true;
     };
   }
-  auto node = Node::Create(std::move(nc), std::move(cb));
+  auto node = CreateGatewayNode(config, std::move(cb));
   if (!node) {
     return Unexpected(StartError{kExitFailure, "object dictionary could not be built"});
   }

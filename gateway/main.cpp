@@ -5,6 +5,7 @@
 #include "gateway/config.h"
 #include "gateway/daemon.h"
 #include "gateway/log.h"
+#include "gateway/od_export.h"
 
 int main(int argc, char** argv) {
   using namespace tvs::gateway;
@@ -21,6 +22,14 @@ int main(int argc, char** argv) {
       std::puts(
           "\nExit status: 0 clean stop (SIGINT/SIGTERM), 1 runtime failure, 2 bad arguments or "
           "configuration,\n69 CAN interface missing or down at start.");
+      return kExitOk;
+    }
+    if (cmd.value().print_eds) {
+      std::fputs(ExportEds(cmd.value().config).c_str(), stdout);
+      return kExitOk;
+    }
+    if (cmd.value().print_od_markdown) {
+      std::fputs(ExportOdMarkdown(cmd.value().config).c_str(), stdout);
       return kExitOk;
     }
     SetLogLevel(cmd.value().config.log_level);

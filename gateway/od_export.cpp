@@ -1,0 +1,58 @@
+#include "gateway/od_export.h"
+
+#include "protocol/canopen/eds.h"
+#include "protocol/canopen/od_markdown.h"
+
+namespace tvs::gateway {
+namespace {
+
+using protocol::canopen::Node;
+
+// A node as at power-on, for export: nothing is sent anywhere.
+std::unique_ptr<Node> PowerOnNode(const GatewayConfig& config) {
+  protocol::canopen::NodeCallbacks cb;
+  cb.send = [](const protocol::CanFrame&) {};
+  auto node = CreateGatewayNode(config, std::move(cb));
+  GW_CHECK(node.has_value());
+  node.value()->Start(protocol::canopen::TimePoint{});
+  return std::move(node).value();
+}
+
+}  // namespace
+
+Result<std::unique_ptr<Node>, protocol::canopen::OdBuildProblem> CreateGatewayNode(
+    const GatewayConfig& config, protocol::canopen::NodeCallbacks callbacks) {
+  protocol::canopen::NodeConfig nc;
+  nc.node_id = config.node_id;
+  nc.heartbeat_ms = config.heartbeat_ms;
+  return Node::Create(std::move(nc), std::move(callbacks));
+}
+
+std::string ExportEds(const GatewayConfig& config) {
+  auto node = PowerOnNode(config);
+  protocol::canopen::EdsDeviceInfo info;
+  info.file_name = "tvs-gateway.eds";
+  info.description = "TVS LM629 positioning axis as a CANopen CiA 402 drive (tvs-gatewayd)";
+  // Fixed, not read from a clock, so the committed file stays byte-identical until the
+  // dictionary changes; bump with FileVersion when the dictionary does.
+  info.creation_time = "12:00PM";
+  info.creation_date = "12-14-2026";
+  info.created_by = "tvs-gatewayd --print-eds";
+  info.vendor_name = "TVS CANopen gateway project";
+  info.product_name = "tvs-gatewayd";
+  info.order_code = "tvs-gatewayd";
+  info.dummy_usage = 0xFC;  // RPDO dummies 0x0002..0x0007 (whole bytes) are accepted
+  const auto overrides = protocol::canopen::DefaultOverridesFrom(node->od(), config.node_id);
+  return protocol::canopen::GenerateEds(info, node->od().entries(), overrides);
+}
+
+std::string ExportOdMarkdown(const GatewayConfig& config) {
+  auto node = PowerOnNode(config);
+  const auto overrides = protocol::canopen::DefaultOverridesFrom(node->od(), config.node_id);
+  protocol::canopen::OdMarkdownOptions options;
+  options.title = "tvs-gatewayd object dictionary";
+  options.overrides = overrides;
+  return protocol::canopen::GenerateOdMarkdown(node->od().entries(), options);
+}
+
+}  // namespace tvs::gateway
