@@ -13,6 +13,7 @@ gw_add_gtest(protocol_test
 # and protocol/link/CMakeLists.txt (serial link codec, shared with firmware).
 include(canopen/canopen.cmake OPTIONAL)
 include(canopen/eds.cmake OPTIONAL)  # EDS + OD reference generators (gw_canopen_eds)
+include(canopen/client.cmake OPTIONAL)  # SDO client (gw_canopen_client)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/link/CMakeLists.txt)
   add_subdirectory(link)
 endif()

@@ -5,3 +5,4 @@
 include(plant.cmake OPTIONAL)
 include(chip.cmake OPTIONAL)
 include(tools.cmake OPTIONAL)
+include(link.cmake OPTIONAL)  # simulated Arduino + pty mode (gw_sim_arduino, gw_sim_pty)

@@ -18,3 +18,5 @@ else()
   target_link_options(link_decoder_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(link_decoder_fuzz PRIVATE gw_link)
 endif()
+
+include(sdo.cmake OPTIONAL)  # SDO decoder fuzz target
