@@ -5,3 +5,12 @@ gw_add_gtest(od_docs_test
   SOURCES od_docs_test.cpp
   LIBS gw_daemon)
 target_compile_definitions(od_docs_test PRIVATE GW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# tvs-gatewayd on real vcan, driven with can-utils.
+gw_add_gtest(gatewayd_vcan_test
+  SOURCES vcan/gatewayd_cia301_test.cpp
+  LIBS gw_test_support
+  LABELS vcan)
+target_compile_definitions(gatewayd_vcan_test PRIVATE
+  GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(gatewayd_vcan_test tvs-gatewayd)

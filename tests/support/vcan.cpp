@@ -1,6 +1,7 @@
 #include "tests/support/vcan.h"
 
 #include <cstdio>
+#include <cstdlib>
 
 namespace tvs::testsupport {
 namespace {
@@ -34,6 +35,29 @@ Candump::Candump(const std::string& iface, const std::string& filters, uint32_t 
 }
 
 std::string Candump::NextFrame(std::chrono::milliseconds timeout) {
+  return NextFrame(nullptr, timeout);
+}
+
+std::string Candump::NextStartingWith(std::string_view prefix,
+                                      std::chrono::milliseconds timeout,
+                                      double* timestamp_s) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0)
+      return "";
+    std::string frame = NextFrame(timestamp_s, left);
+    if (frame.empty())
+      return "";
+    if (frame.rfind(prefix, 0) == 0)
+      return frame;
+  }
+}
+
+std::string Candump::NextFrame(double* timestamp_s, std::chrono::milliseconds timeout) {
+  if (timestamp_s)
+    *timestamp_s = 0;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
     const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
@@ -44,8 +68,13 @@ std::string Candump::NextFrame(std::chrono::milliseconds timeout) {
     if (!line)
       return "";
     const std::string text = FrameText(*line);
-    if (text != probe_)
-      return text;
+    if (text == probe_)
+      continue;
+    // candump -L: "(1702579200.123456) vcan0 123#DEADBEEF"
+    if (timestamp_s && line->size() > 2 && (*line)[0] == '(') {
+      *timestamp_s = std::strtod(line->c_str() + 1, nullptr);
+    }
+    return text;
   }
 }
 

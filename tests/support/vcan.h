@@ -4,6 +4,7 @@
 #include <chrono>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "tests/support/subprocess.h"
@@ -19,6 +20,12 @@ class Candump {
   Candump(const std::string& iface, const std::string& filters = "", uint32_t probe_id = 0x7AB);
   /// Next frame candump printed that is not a probe, or "" at timeout.
   std::string NextFrame(std::chrono::milliseconds timeout = std::chrono::seconds(5));
+  /// Like NextFrame, with candump's receive timestamp in seconds (0 at timeout).
+  std::string NextFrame(double* timestamp_s, std::chrono::milliseconds timeout);
+  /// Skips frames until one starts with `prefix` (e.g. "585#"); "" at timeout.
+  std::string NextStartingWith(std::string_view prefix,
+                               std::chrono::milliseconds timeout = std::chrono::seconds(5),
+                               double* timestamp_s = nullptr);
   bool ready() const { return ready_; }
 
  private:
