@@ -31,6 +31,7 @@ target_link_libraries(gw_config PUBLIC gw_sys PRIVATE tomlplusplus::tomlplusplus
 gw_add_gtest(gateway_config_test
   SOURCES config_test.cpp
   LIBS gw_config)
+target_compile_definitions(gateway_config_test PRIVATE GW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The serial link client (gw_link_client) and the CiA 402 drive (gw_drive).
 include(link.cmake OPTIONAL)

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 
 #include "protocol/result_matchers.h"
 
@@ -113,6 +114,17 @@ TEST(GatewayConfig, FileThenCommandLine_CommandLineWins) {
   EXPECT_EQ(r.value().config.can_interface, "can7");
   EXPECT_EQ(r.value().config.node_id, 3);
   EXPECT_EQ(r.value().config.config_file, path);
+}
+
+TEST(GatewayConfig, ShippedSampleConfig_Parses) {
+  std::ifstream in(std::string(GW_SOURCE_DIR) + "/gateway/systemd/tvs-gatewayd.toml");
+  std::stringstream text;
+  text << in.rdbuf();
+  ASSERT_FALSE(text.str().empty());
+  GatewayConfig c;
+  ASSERT_THAT(ApplyConfigToml(text.str(), "tvs-gatewayd.toml", c), IsOk());
+  EXPECT_EQ(c.can_interface, "can0");
+  EXPECT_EQ(c.backend, "none");
 }
 
 }  // namespace

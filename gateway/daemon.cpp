@@ -165,6 +165,16 @@ int Daemon::Run() {
   ArmDeadline();
   auto r = loop_->Run();
   sd_notify(0, "STOPPING=1");
+  Log(LogLevel::kNotice,
+      "stopped: frames_in={} frames_out={} kernel_dropped={} lost_bus_down={} bus_errors={} "
+      "reopens={} wakeups={}",
+      stats_.frames_in,
+      stats_.frames_out,
+      bus_ ? bus_->kernel_dropped() : 0,
+      stats_.frames_lost_bus_down,
+      stats_.bus_errors,
+      stats_.reopens,
+      loop_->wakeups());
   if (!r) {
     Log(LogLevel::kError, "event loop failed: {}", r.error().Describe());
     return kExitFailure;

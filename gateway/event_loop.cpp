@@ -34,6 +34,7 @@ Result<std::unique_ptr<EventLoop>, SysError> EventLoop::Create() {
     uint64_t expirations;
     if (::read(l->timer_fd_, &expirations, sizeof expirations) < 0)
       return;  // spurious
+    l->deadline_fired_ = true;
     if (l->on_deadline_)
       l->on_deadline_();
   }));
@@ -67,6 +68,11 @@ void EventLoop::Remove(int fd) {
 }
 
 void EventLoop::SetDeadline(std::optional<TimePoint> when) {
+  // Re-arming an unchanged deadline is a wasted syscall on every wake-up.
+  if (when == armed_ && !deadline_fired_)
+    return;
+  armed_ = when;
+  deadline_fired_ = false;
   itimerspec spec{};
   if (when) {
     const auto ns =

@@ -66,6 +66,8 @@ class EventLoop {
   uint64_t wakeups_ = 0;
   std::map<int, std::shared_ptr<FdHandler>> handlers_;
   std::function<void()> on_deadline_;
+  std::optional<TimePoint> armed_;  // what the timerfd holds now
+  bool deadline_fired_ = false;     // the armed deadline expired (timerfd is disarmed)
   std::function<void(int)> on_signal_;
 };
 

@@ -52,6 +52,18 @@ TEST(EventLoop, PastDeadline_FiresOnce) {
   EXPECT_EQ(fired, 1);
 }
 
+TEST(EventLoop, SameDeadlineAgainAfterItFired_FiresAgain) {
+  auto loop = MakeLoop();
+  int fired = 0;
+  loop->OnDeadline([&] { ++fired; });
+  const auto past = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+  loop->SetDeadline(past);
+  ASSERT_THAT(loop->RunOnce(std::chrono::seconds(5)), IsOk());
+  loop->SetDeadline(past);  // not skipped: the timer is no longer armed
+  ASSERT_THAT(loop->RunOnce(std::chrono::seconds(5)), IsOk());
+  EXPECT_EQ(fired, 2);
+}
+
 TEST(EventLoop, DisarmedDeadline_NeverFires) {
   auto loop = MakeLoop();
   int fired = 0;

@@ -113,7 +113,10 @@ Result<std::unique_ptr<SocketCanBus>, SysError> SocketCanBus::Open(const std::st
   if (::setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) < 0) {
     return Unexpected(LastSysError("SO_RXQ_OVFL"));
   }
+  // SO_RCVBUFFORCE goes past net.core.rmem_max but needs CAP_NET_ADMIN; without it,
+  // SO_RCVBUF gives what rmem_max allows (the kernel caps it silently).
   if (options.rcvbuf_bytes > 0 &&
+      ::setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &options.rcvbuf_bytes, sizeof(int)) < 0 &&
       ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &options.rcvbuf_bytes, sizeof(int)) < 0) {
     return Unexpected(LastSysError("SO_RCVBUF"));
   }

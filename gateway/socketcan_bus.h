@@ -48,8 +48,8 @@ class SocketCanBus {
  public:
   struct Options {
     size_t tx_queue_frames = 1024;  // frames kept while the kernel answers ENOBUFS
-    int rcvbuf_bytes = 0;           // SO_RCVBUF; 0 keeps the kernel default
-    bool receive_errors = true;     // subscribe to all error frame classes
+    int rcvbuf_bytes = 0;        // SO_RCVBUFFORCE if permitted, else SO_RCVBUF; 0 = kernel default
+    bool receive_errors = true;  // subscribe to all error frame classes
   };
 
   /// Opens a raw CAN socket bound to `ifname`, non-blocking, with receive timestamps, the

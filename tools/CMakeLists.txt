@@ -5,3 +5,9 @@ target_link_libraries(can-storm-bench PRIVATE gw_sys gw_test_support)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tvsctl/CMakeLists.txt)
   add_subdirectory(tvsctl)
 endif()
+
+# CiA 301 node benchmark (docs/benchmarks.md) and its raw-socket baseline responder.
+add_executable(can-echo can_echo.cpp)
+add_executable(canopen-bench canopen_bench.cpp)
+target_link_libraries(canopen-bench PRIVATE gw_sys gw_test_support)
+add_dependencies(canopen-bench can-echo tvs-gatewayd)
