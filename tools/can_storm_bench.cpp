@@ -4,9 +4,10 @@
 //
 // Each round: cangen sends N frames as fast as the kernel accepts them; the receiver counts
 // until the generator is done and the bus has been quiet for 0.5 s. Rate = frames received /
-// (last frame time - first frame time). Drops are the kernel's SO_RXQ_OVFL count (adapter)
+// (time of the last frame received - generator start), the same window for both receivers. Drops are the kernel's SO_RXQ_OVFL count (adapter)
 // or N - lines (candump).
 #include <poll.h>
+#include <signal.h>
 
 #include <chrono>
 #include <cstdio>
@@ -44,16 +45,16 @@ Round AdapterRound(const std::string& iface, int frames) {
   const tvs::gateway::CanFilter f[] = {{0x321, 0x7FF, false}};
   (void)bus.value()->SetFilters(f);
   const uint32_t dropped0 = bus.value()->kernel_dropped();
+  const auto start = Clock::now();
   Subprocess gen(CangenArgs(iface, frames));
   Round r;
-  Clock::time_point first{}, last{};
+  Clock::time_point last{};
   bool done = false;
   for (;;) {
     auto ev = bus.value()->Receive();
     if (ev && ev.value()) {
       last = Clock::now();
-      if (r.received++ == 0)
-        first = last;
+      ++r.received;
       continue;
     }
     if (!done)
@@ -64,23 +65,54 @@ Round AdapterRound(const std::string& iface, int frames) {
     ::poll(&p, 1, 50);
   }
   r.dropped = bus.value()->kernel_dropped() - dropped0;
-  r.seconds = std::chrono::duration<double>(last - first).count();
+  r.seconds = std::chrono::duration<double>(last - start).count();
   return r;
 }
 
+// candump as a user runs it: writing to a file. Lines are counted from the file afterwards;
+// the end time is when the file last grew.
 Round CandumpRound(const std::string& iface, int frames) {
-  tvs::testsupport::Candump dump(iface, "321:7FF");  // returns once candump provably receives
-  Subprocess gen(CangenArgs(iface, frames));
-  Round r;
-  Clock::time_point first{}, last{};
-  while (!dump.NextFrame(std::chrono::milliseconds(1000)).empty()) {
-    last = Clock::now();
-    if (r.received++ == 0)
-      first = last;
+  const std::string out = "/tmp/can-storm-bench.candump";
+  {
+    // Proves candump binds quickly before the storm starts (probe frames, then discarded).
+    tvs::testsupport::Candump ready(iface, "321:7FF");
   }
-  gen.Wait(std::chrono::seconds(5));
+  Subprocess dump({"sh", "-c", "exec candump -L " + iface + ",321:7FF > " + out});
+  // Wait until this candump receives: probe on the storm id with a marker payload.
+  auto file_lines = [&] {
+    std::ifstream in(out);
+    long n = 0;
+    std::string line;
+    while (std::getline(in, line)) ++n;
+    return n;
+  };
+  while (file_lines() == 0) {
+    tvs::testsupport::Cansend(iface, "321#FFFFFFFFFFFFFFFF");
+    ::poll(nullptr, 0, 20);
+  }
+  const long probes = file_lines();
+  const auto start = Clock::now();
+  Subprocess gen(CangenArgs(iface, frames));
+  long last_size = -1;
+  auto last = Clock::now();
+  bool done = false;
+  for (;;) {
+    ::poll(nullptr, 0, 10);
+    std::ifstream in(out, std::ios::ate);
+    const long size = static_cast<long>(in.tellg());
+    if (size != last_size) {
+      last_size = size;
+      last = Clock::now();
+    }
+    if (!done) done = gen.Wait(std::chrono::milliseconds(0)).has_value();
+    if (done && Clock::now() - last > std::chrono::milliseconds(500)) break;
+  }
+  dump.Signal(SIGTERM);
+  dump.Wait(std::chrono::seconds(2));
+  Round r;
+  r.received = file_lines() - probes;
   r.dropped = frames - r.received;
-  r.seconds = std::chrono::duration<double>(last - first).count();
+  r.seconds = std::chrono::duration<double>(last - start).count();
   return r;
 }
 
