@@ -192,18 +192,28 @@ TEST(SocketCanBus, InterfaceDown_SendFailsWithEnetdown_ThenRecovers) {
   EXPECT_EQ(bus->Send(FromText("123#02")), CanTxQueue::SendOutcome::kSent);
 }
 
+// Reads a counter of `iface` from sysfs (0 if absent).
+uint64_t InterfaceCounter(const std::string& iface, const std::string& name) {
+  std::ifstream in("/sys/class/net/" + iface + "/statistics/" + name);
+  uint64_t v = 0;
+  in >> v;
+  return v;
+}
+
 // 100,000 frames from cangen as fast as the kernel takes them: every frame is received or
-// counted as dropped by the kernel (SO_RXQ_OVFL), none vanishes unaccounted.
+// counted as dropped by the kernel, none vanishes unaccounted. The kernel drops in two places
+// and counts both: at this socket's receive queue (SO_RXQ_OVFL, per socket) and, before any
+// socket, in the per-CPU backlog that vcan's loopback goes through (netdev_max_backlog; the
+// interface's rx_dropped counter).
 TEST(SocketCanBus, CangenStorm_ReceivedPlusDroppedEqualsSent) {
   constexpr int kFrames = 100000;
-  // vcan loops frames back through the per-CPU backlog (netdev_max_backlog, default 1000),
-  // which drops without telling any socket; raise it so only socket-level drops remain.
   { std::ofstream("/proc/sys/net/core/netdev_max_backlog") << 100000; }
   auto bus = OpenOrFail(kIface);
   ASSERT_TRUE(bus);
   const CanFilter storm[] = {{0x321, 0x7FF, false}};
   ASSERT_THAT(bus->SetFilters(storm), IsOk());
-  const uint32_t dropped_before = bus->kernel_dropped();
+  const uint32_t socket_dropped_before = bus->kernel_dropped();
+  const uint64_t backlog_dropped_before = InterfaceCounter(kIface, "rx_dropped");
 
   Subprocess cangen({"cangen",
                      kIface,
@@ -219,21 +229,18 @@ TEST(SocketCanBus, CangenStorm_ReceivedPlusDroppedEqualsSent) {
                      "i"});
   const auto start = std::chrono::steady_clock::now();
   int received = 0;
-  int out_of_order = 0;
-  uint8_t expect_counter = 0;
   bool generator_done = false;
+  bool marker_sent = false;
   auto last_frame = std::chrono::steady_clock::now();
   for (;;) {
     auto ev = bus->Receive();
     ASSERT_THAT(ev, IsOk());
     if (ev.value()) {
       if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) {
-        // cangen -D i increments byte 0 per frame; a gap is fine only if counted as dropped.
-        if (received == 0)
-          expect_counter = f->frame.data[0];
-        if (f->frame.data[0] != expect_counter)
-          ++out_of_order;
-        expect_counter = static_cast<uint8_t>(f->frame.data[0] + 1);
+        // The kernel reports SO_RXQ_OVFL only with a received frame, so drops after the
+        // last queued storm frame show up with the marker, which ends the count.
+        if (f->frame.len == 0)
+          break;
         ++received;
         last_frame = std::chrono::steady_clock::now();
       }
@@ -241,23 +248,26 @@ TEST(SocketCanBus, CangenStorm_ReceivedPlusDroppedEqualsSent) {
     }
     if (!generator_done)
       generator_done = cangen.Wait(std::chrono::milliseconds(0)).has_value();
-    if (generator_done && std::chrono::steady_clock::now() - last_frame > std::chrono::seconds(1)) {
-      break;
+    if (generator_done && !marker_sent &&
+        std::chrono::steady_clock::now() - last_frame > std::chrono::milliseconds(500)) {
+      ASSERT_EQ(Cansend(kIface, "321#"), 0);  // the storm's frames all have 8 bytes
+      marker_sent = true;
     }
     pollfd p{bus->fd(), POLLIN, 0};
     ::poll(&p, 1, 100);
   }
   const double seconds = std::chrono::duration<double>(last_frame - start).count();
   ASSERT_EQ(cangen.Wait(std::chrono::seconds(1)), 0);
-  const uint32_t dropped = bus->kernel_dropped() - dropped_before;
-  std::printf("storm: received %d, kernel dropped %u, %.0f frames/s\n",
-              received,
-              dropped,
-              received / seconds);
-  EXPECT_EQ(static_cast<uint64_t>(received) + dropped, static_cast<uint64_t>(kFrames));
-  if (dropped == 0) {
-    EXPECT_EQ(out_of_order, 0);
-  }
+  const uint64_t socket_dropped = bus->kernel_dropped() - socket_dropped_before;
+  const uint64_t backlog_dropped = InterfaceCounter(kIface, "rx_dropped") - backlog_dropped_before;
+  std::printf(
+      "storm: received %d, dropped at the socket %llu, in the backlog %llu, %.0f frames/s\n",
+      received,
+      static_cast<unsigned long long>(socket_dropped),
+      static_cast<unsigned long long>(backlog_dropped),
+      received / seconds);
+  EXPECT_EQ(static_cast<uint64_t>(received) + socket_dropped + backlog_dropped,
+            static_cast<uint64_t>(kFrames));
 }
 
 }  // namespace

@@ -4,8 +4,8 @@
 //
 // Each round: cangen sends N frames as fast as the kernel accepts them; the receiver counts
 // until the generator is done and the bus has been quiet for 0.5 s. Rate = frames received /
-// (time of the last frame received - generator start), the same window for both receivers. Drops are the kernel's SO_RXQ_OVFL count (adapter)
-// or N - lines (candump).
+// (time of the last frame received - generator start), the same window for both receivers. Drops
+// are the kernel's SO_RXQ_OVFL count (adapter) or N - lines (candump).
 #include <poll.h>
 #include <signal.h>
 
@@ -50,17 +50,26 @@ Round AdapterRound(const std::string& iface, int frames) {
   Round r;
   Clock::time_point last{};
   bool done = false;
+  bool marker_sent = false;
   for (;;) {
     auto ev = bus.value()->Receive();
     if (ev && ev.value()) {
+      if (auto* f = std::get_if<tvs::gateway::ReceivedFrame>(&*ev.value());
+          f && f->frame.len == 0) {
+        break;  // the marker: it carries the final SO_RXQ_OVFL count
+      }
       last = Clock::now();
       ++r.received;
       continue;
     }
     if (!done)
       done = gen.Wait(std::chrono::milliseconds(0)).has_value();
-    if (done && Clock::now() - last > std::chrono::milliseconds(500))
-      break;
+    if (done && !marker_sent && Clock::now() - last > std::chrono::milliseconds(500)) {
+      // SO_RXQ_OVFL arrives only with a received frame: a zero-length marker collects the
+      // drops that happened after the last storm frame was queued.
+      tvs::testsupport::Cansend(iface, "321#");
+      marker_sent = true;
+    }
     pollfd p{bus.value()->fd(), POLLIN, 0};
     ::poll(&p, 1, 50);
   }
@@ -83,7 +92,8 @@ Round CandumpRound(const std::string& iface, int frames) {
     std::ifstream in(out);
     long n = 0;
     std::string line;
-    while (std::getline(in, line)) ++n;
+    while (std::getline(in, line))
+      ++n;
     return n;
   };
   while (file_lines() == 0) {
@@ -104,8 +114,10 @@ Round CandumpRound(const std::string& iface, int frames) {
       last_size = size;
       last = Clock::now();
     }
-    if (!done) done = gen.Wait(std::chrono::milliseconds(0)).has_value();
-    if (done && Clock::now() - last > std::chrono::milliseconds(500)) break;
+    if (!done)
+      done = gen.Wait(std::chrono::milliseconds(0)).has_value();
+    if (done && Clock::now() - last > std::chrono::milliseconds(500))
+      break;
   }
   dump.Signal(SIGTERM);
   dump.Wait(std::chrono::seconds(2));
