@@ -16,10 +16,18 @@ DcMotor::DcMotor(const Params& params) : params_(params) {
 }
 
 const DcMotor::Discretisation& DcMotor::Lookup(double dt_s, double series_Ohm) {
-  for (int k = 0; k < kCacheSize; ++k) {
-    const Discretisation& d = cache_[(last_hit_ + k) % kCacheSize];
+  // The last hit first (consecutive sub-steps mostly repeat it), then a plain scan: no
+  // modulo in the loop, it is on the plant's hot path.
+  {
+    const Discretisation& d = cache_[last_hit_];
     if (d.dt_s == dt_s && d.series_Ohm == series_Ohm) {
-      last_hit_ = (last_hit_ + k) % kCacheSize;
+      return d;
+    }
+  }
+  for (int k = 0; k < kCacheSize; ++k) {
+    const Discretisation& d = cache_[k];
+    if (d.dt_s == dt_s && d.series_Ohm == series_Ohm) {
+      last_hit_ = k;
       return d;
     }
   }

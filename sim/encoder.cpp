@@ -50,20 +50,21 @@ Encoder::Reading Encoder::Update(double angle_rad) {
   Reading reading;
   reading.counts = counts();
   if (count_ == previous) {
-    return reading;  // the common case at 256 µs / 32 µs: no division needed
+    return reading;  // the common case at 256 µs / 32 µs
   }
   const int64_t n = counts_per_rev();
+  if (count_ < index_below_ || count_ >= index_below_ + n) {
+    RecomputeIndexBelow();  // crossed a revolution boundary (or jumped): rare
+  }
   // Index states are index_count + k·n. Moving up, the ones entered lie in (previous, now];
-  // moving down, in [now, previous). Take the last one entered.
+  // moving down, in [now, previous). Take the last one entered: moving up the largest state
+  // ≤ now (index_below_), moving down the smallest state ≥ now.
   if (count_ > previous) {
-    const int64_t k = FloorDiv(count_ - params_.index_count, n);
-    const int64_t last = params_.index_count + k * n;
-    if (last > previous) {
-      reading.index_counts = static_cast<int32_t>(static_cast<uint32_t>(last));
+    if (index_below_ > previous) {
+      reading.index_counts = static_cast<int32_t>(static_cast<uint32_t>(index_below_));
     }
-  } else if (count_ < previous) {
-    const int64_t k = FloorDiv(count_ - params_.index_count + n - 1, n);  // ceil
-    const int64_t last = params_.index_count + k * n;
+  } else {
+    const int64_t last = index_below_ == count_ ? index_below_ : index_below_ + n;
     if (last < previous) {
       reading.index_counts = static_cast<int32_t>(static_cast<uint32_t>(last));
     }
@@ -71,6 +72,14 @@ Encoder::Reading Encoder::Update(double angle_rad) {
   return reading;
 }
 
-void Encoder::Reset(double angle_rad) { count_ = CountsAt(angle_rad); }
+void Encoder::RecomputeIndexBelow() {
+  const int64_t n = counts_per_rev();
+  index_below_ = params_.index_count + FloorDiv(count_ - params_.index_count, n) * n;
+}
+
+void Encoder::Reset(double angle_rad) {
+  count_ = CountsAt(angle_rad);
+  RecomputeIndexBelow();
+}
 
 }  // namespace tvs::sim

@@ -54,8 +54,13 @@ class Encoder {
  private:
   int64_t NoisyCounts(double angle_rad);
 
+  // Largest index state (index_count + k·n) ≤ count_. Kept up to date so that Update() needs
+  // no 64-bit division unless a whole revolution boundary is crossed (the hot path).
+  void RecomputeIndexBelow();
+
   Params params_;
   int64_t count_ = 0;
+  int64_t index_below_ = 0;
   std::mt19937_64 rng_;
 };
 

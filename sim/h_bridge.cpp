@@ -32,6 +32,11 @@ HBridge::Output HBridge::Drive(const PwmInput& pwm, double current_A, double bac
   }
   const double s = pwm.negative ? -1.0 : 1.0;
   const double duty = Duty(pwm);
+  if (duty == 0.0) {
+    // No on-time: the sink pair shorts the motor for the whole period, whatever the sign pin
+    // and the current's direction, so −Rb·i is exact (no held source).
+    return {0.0, p.drop_slope_Ohm, Conduction::kDriven};
+  }
   if (s * current_A >= 0.0) {
     return {duty * s * (p.supply_V - p.drop_offset_V), p.drop_slope_Ohm, Conduction::kDriven};
   }

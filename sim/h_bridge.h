@@ -71,6 +71,8 @@ class HBridge {
   /// Driven, current against s: in the on-time it flows back to Vs through the diodes,
   /// s·(Vs + 2·VF); the average D·s·(Vs + 2·VF) − (1 − D)·Rb·i is returned as a held
   /// source with series 0 (this lasts a sub-step or two at a reversal).
+  /// Driven with duty 0 (magnitude 0, motor on): source 0 behind series Rb for either current
+  /// sign (the sink pair shorts the motor for the whole period).
   /// Motor off: i ≠ 0 → −sgn(i)·(Vs + 2·VF), kDiodeDecay (the caller stops i at zero);
   /// i = 0 → the back-EMF itself (no current flows), kOpen.
   Output Drive(const PwmInput& pwm, double current_A, double back_emf_V) const;

@@ -27,8 +27,12 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
   const double s = pwm.negative ? -1.0 : 1.0;
   const double i0 = x(0);
   const double w0 = x(1);
-  if (s * i0 < 0.0) {
-    return false;  // current against the drive: diode conduction, sub-stepped
+  // With duty 0 the bridge is a plain short (−Rb·i) for either current sign, so the model is
+  // linear whatever the current does; otherwise a current against the drive means diode
+  // conduction in the on-time, which is sub-stepped.
+  const bool zero_duty = bridge_.Duty(pwm) == 0.0;
+  if (!zero_duty && s * i0 < 0.0) {
+    return false;
   }
   const double kt = params_.motor.torque_constant_Nm_per_A;
   const HBridge::Output bridge = bridge_.Drive(pwm, i0, 0.0);
@@ -42,7 +46,7 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
       return false;
     }
     motor_.StepLocked(dt_s, bridge.source_V, bridge.series_Ohm);
-    if (!friction_.Evaluate(0.0, kt * x(0) - load_Nm_).stuck || s * x(0) < 0.0) {
+    if (!friction_.Evaluate(0.0, kt * x(0) - load_Nm_).stuck || (!zero_duty && s * x(0) < 0.0)) {
       x = before;
       return false;
     }
@@ -55,7 +59,8 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
     motor_.Step(dt_s, bridge.source_V, coulomb_Nm + load_Nm_, bridge.series_Ohm);
     // The linear step is valid if current and speed kept their signs and the speed stayed
     // clear of the Stribeck region; checked at the end point, otherwise redo sub-stepped.
-    if (s * x(0) < 0.0 || x(1) * w0 <= 0.0 || std::abs(x(1)) < fast_min_speed_rad_per_s_) {
+    if ((!zero_duty && s * x(0) < 0.0) || x(1) * w0 <= 0.0 ||
+        std::abs(x(1)) < fast_min_speed_rad_per_s_) {
       x = before;
       return false;
     }
