@@ -4,6 +4,7 @@
 #include <signal.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <regex>
 #include <sstream>
@@ -167,6 +168,57 @@ TEST_F(GatewaydTest, SurvivesStormOnItsOwnCobIds_AndStillAnswers) {
   EXPECT_GT(drained, 0) << "the storm never reached candump";
   // A transfer the storm may have left open is restarted by a new initiate.
   EXPECT_EQ(Sdo("4000100000000000"), "585#4300100092010200");
+}
+
+TEST_F(GatewaydTest, StoreSurvivesRestart_CorruptFileRefused_LoadRestoresDefaults) {
+  const std::string store = "/tmp/tvs-gatewayd-store-test.bin";
+  std::remove(store.c_str());
+  StartDaemon({"--heartbeat-ms", "0", "--store", store});
+  EXPECT_EQ(Sdo("2B171000FA000000"), "585#6017100000000000");  // 0x1017 = 250 ms
+  EXPECT_EQ(Sdo("2310100173617665"), "585#6010100100000000");  // 0x1010:1 = "save"
+  EXPECT_EQ(Sdo("2310100100000000"), "585#8010100120000008");  // wrong signature: 0x08000020
+  gw_->Signal(SIGTERM);
+  ASSERT_EQ(gw_->Wait(10s), 0);
+
+  StartDaemon({"--heartbeat-ms", "0", "--store", store});
+  EXPECT_EQ(Sdo("4017100000000000"), "585#4B171000FA000000");  // stored value came back
+  gw_->Signal(SIGTERM);
+  ASSERT_EQ(gw_->Wait(10s), 0);
+
+  // Flip one byte in the middle of the stored set: the CRC refuses it, defaults apply.
+  {
+    std::fstream f(store, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(0, std::ios::end);
+    const auto size = static_cast<long>(f.tellg());
+    ASSERT_GT(size, 8);
+    f.seekg(size / 2);
+    char c = 0;
+    f.read(&c, 1);
+    f.seekp(size / 2);
+    c = static_cast<char>(c ^ 0x5A);
+    f.write(&c, 1);
+  }
+  StartDaemon({"--heartbeat-ms", "0", "--store", store});
+  EXPECT_EQ(Sdo("4017100000000000"), "585#4B17100000000000");  // default again
+  bool warned = false;
+  gw_->Signal(SIGTERM);
+  while (auto line = gw_->ReadLine(5s)) {
+    if (line->find("refused stored parameters") != std::string::npos)
+      warned = true;
+  }
+  EXPECT_TRUE(warned) << "no log line for the refused file";
+  ASSERT_EQ(gw_->Wait(10s), 0);
+
+  // "load" removes the stored set: defaults at the next start.
+  StartDaemon({"--heartbeat-ms", "0", "--store", store});
+  EXPECT_EQ(Sdo("2B171000FA000000"), "585#6017100000000000");
+  EXPECT_EQ(Sdo("2310100173617665"), "585#6010100100000000");  // save 250 again
+  EXPECT_EQ(Sdo("231110016C6F6164"), "585#6011100100000000");  // 0x1011:1 = "load"
+  gw_->Signal(SIGTERM);
+  ASSERT_EQ(gw_->Wait(10s), 0);
+  StartDaemon({"--heartbeat-ms", "0", "--store", store});
+  EXPECT_EQ(Sdo("4017100000000000"), "585#4B17100000000000");
+  std::remove(store.c_str());
 }
 
 TEST_F(GatewaydTest, MissingInterface_ExitsWithClearMessage) {
