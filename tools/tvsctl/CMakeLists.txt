@@ -1,0 +1,35 @@
+# tools/tvsctl/: the CiA 402 master CLI (docs/tvsctl.md). The protocol logic (statusword
+# decoding, enable/move/home/jog sequences, PDO mapping, EDS names) is pure and unit-tested
+# (gw_tvsctl_core); main.cpp is the tiny synchronous runner over SocketCanBus.
+
+# tvs-gatewayd's own EDS, embedded so `tvsctl sdo read 5 "Producer heartbeat time"` works
+# without --eds. Re-read whenever docs/tvs-gateway.eds changes (CMAKE_CONFIGURE_DEPENDS).
+set(TVSCTL_EDS_FILE ${PROJECT_SOURCE_DIR}/docs/tvs-gateway.eds)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TVSCTL_EDS_FILE})
+file(READ ${TVSCTL_EDS_FILE} TVSCTL_EDS_TEXT)
+configure_file(builtin_eds.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/builtin_eds.cpp @ONLY)
+
+add_library(gw_tvsctl_core STATIC
+  statusword.cpp
+  cia402_master.cpp
+  eds_names.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/builtin_eds.cpp)
+target_link_libraries(gw_tvsctl_core PUBLIC gw_canopen_client)
+target_compile_options(gw_tvsctl_core PRIVATE -fno-exceptions)
+
+find_package(CLI11 REQUIRED)
+add_executable(tvsctl main.cpp)
+target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys CLI11::CLI11)
+
+gw_add_gtest(tvsctl_test
+  SOURCES statusword_test.cpp cia402_master_test.cpp eds_names_test.cpp
+  LIBS gw_tvsctl_core)
+
+# End to end on vcan0 (run: tools/vcan-vm -- build/bin/tvsctl_vcan_test): starts
+# tvs-gatewayd and tvsctl from this build's bin directory.
+gw_add_gtest(tvsctl_vcan_test
+  SOURCES tvsctl_vcan_test.cpp
+  LIBS gw_test_support
+  LABELS vcan)
+target_compile_definitions(tvsctl_vcan_test PRIVATE GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(tvsctl_vcan_test tvsctl tvs-gatewayd)

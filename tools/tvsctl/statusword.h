@@ -1,0 +1,85 @@
+// CiA 402 statusword (0x6041) decoding for the master side (reference/canopen.md §2.1, §2.3):
+// the power state from the mask/value pairs python-canopen and maxon's EPOS4 library use, the
+// named bits, the mode-specific meaning of bits 10, 12 and 13, and mode names (0x6061).
+// Pure functions, no I/O; the exact strings are checked in statusword_test.cpp.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+namespace tvs::tvsctl {
+
+enum class Cia402State : uint8_t {
+  kNotReadyToSwitchOn,
+  kSwitchOnDisabled,
+  kReadyToSwitchOn,
+  kSwitchedOn,
+  kOperationEnabled,
+  kQuickStopActive,
+  kFaultReactionActive,
+  kFault,
+  kUnknown,  // a bit pattern no state has (e.g. 0x0001)
+};
+
+// Statusword bits (reference §2.3).
+inline constexpr uint16_t kSwReadyToSwitchOn = 0x0001;
+inline constexpr uint16_t kSwSwitchedOn = 0x0002;
+inline constexpr uint16_t kSwOperationEnabled = 0x0004;
+inline constexpr uint16_t kSwFault = 0x0008;
+inline constexpr uint16_t kSwVoltageEnabled = 0x0010;
+inline constexpr uint16_t kSwQuickStop = 0x0020;  // 1 = NOT in quick stop
+inline constexpr uint16_t kSwSwitchOnDisabled = 0x0040;
+inline constexpr uint16_t kSwWarning = 0x0080;
+inline constexpr uint16_t kSwRemote = 0x0200;
+inline constexpr uint16_t kSwTargetReached = 0x0400;
+inline constexpr uint16_t kSwInternalLimit = 0x0800;
+inline constexpr uint16_t kSwBit12 = 0x1000;  // PPM set-point ack; PVM speed 0; HMM attained
+inline constexpr uint16_t kSwBit13 = 0x2000;  // PPM following error; HMM homing error
+
+// Controlword values and bits (reference §2.1-2.2).
+inline constexpr uint16_t kCwDisableVoltage = 0x0000;
+inline constexpr uint16_t kCwShutdown = 0x0006;
+inline constexpr uint16_t kCwSwitchOn = 0x0007;
+inline constexpr uint16_t kCwEnableOperation = 0x000F;
+inline constexpr uint16_t kCwNewSetPoint = 0x0010;
+inline constexpr uint16_t kCwChangeImmediately = 0x0020;
+inline constexpr uint16_t kCwRelative = 0x0040;
+inline constexpr uint16_t kCwFaultReset = 0x0080;
+inline constexpr uint16_t kCwHalt = 0x0100;
+
+/// Modes of operation (0x6060/0x6061) tvsctl drives.
+inline constexpr int8_t kModeProfilePosition = 1;
+inline constexpr int8_t kModeProfileVelocity = 3;
+inline constexpr int8_t kModeHoming = 6;
+
+/// The power state encoded in bits 0-6 (mask 0x4F or 0x6F, reference §2.1 table).
+Cia402State DecodeState(uint16_t statusword);
+/// "Switch on disabled", "Operation enabled", ... (CiA 402 names).
+std::string_view StateName(Cia402State state);
+/// "profile position", "homing", "EPOS2 position mode", "no mode", or "mode 42".
+std::string ModeName(int8_t mode);
+
+/// The set bits of `statusword` as short names, space-separated, low bit first. Bits 10, 12
+/// and 13 are named for `mode` (0x6061): PPM "set-point-ack"/"following-error", PVM
+/// "speed-zero"/"max-slippage", HMM "homing-attained"/"homing-error", otherwise "bit12"/"bit13".
+/// Bits 8, 14, 15 (manufacturer-specific) are "bit8", "bit14", "bit15".
+std::string DescribeBits(uint16_t statusword, int8_t mode);
+
+/// One line: `0x0237 Operation enabled [ready-to-switch-on switched-on ...]`.
+std::string DescribeStatusword(uint16_t statusword, int8_t mode);
+
+/// Homing status from bits 13, 12, 10 (mask 0x3400, reference §2.3 / python-canopen p402).
+enum class HomingStatus : uint8_t {
+  kInProgress,       // 0x0000
+  kInterrupted,      // 0x0400: halted or not started
+  kAttained,         // 0x1000: attained, target not reached yet
+  kDone,             // 0x1400
+  kErrorMoving,      // 0x2000: error, velocity != 0
+  kErrorStandstill,  // 0x2400: error, velocity = 0
+  kUndefined,        // 0x3000 / 0x3400
+};
+HomingStatus DecodeHomingStatus(uint16_t statusword);
+std::string_view Describe(HomingStatus status);
+
+}  // namespace tvs::tvsctl
