@@ -1,0 +1,23 @@
+# sim/link.cmake (included from sim/CMakeLists.txt; owner: simlink): the simulated Arduino (the
+# real firmware core over the simulated axes, pure) and the pty mode of lm629-sim (Linux I/O
+# shell around it). docs/simulator.md "The simulated Arduino and the pty".
+add_library(gw_sim_arduino STATIC sim_arduino.cpp)
+target_link_libraries(gw_sim_arduino PUBLIC gw_firmware_core gw_sim_axis gw_link)
+target_compile_options(gw_sim_arduino PRIVATE -fno-exceptions)
+
+# The pty shell: posix_openpt, timerfd, signalfd, poll. CLI11 parses the options (exceptions are
+# allowed there: before the loop starts, STYLE.md rule 11); toml++ comes with gw_sim_plant.
+find_package(CLI11 REQUIRED)
+add_library(gw_sim_pty STATIC pty_mode.cpp)
+target_link_libraries(gw_sim_pty PUBLIC gw_sim_arduino PRIVATE CLI11::CLI11)
+
+# A runnable pty simulator until lm629-sim's main calls RunPtyMode() (then this can go).
+add_executable(lm629-sim-pty pty_mode_main.cpp)
+target_link_libraries(lm629-sim-pty PRIVATE gw_sim_pty)
+
+gw_add_gtest(sim_link_test
+  SOURCES sim_arduino_test.cpp pty_mode_test.cpp
+  LIBS gw_sim_pty gw_sys gw_test_support gw_link)
+add_dependencies(sim_link_test lm629-sim-pty)
+target_compile_definitions(sim_link_test PRIVATE
+  GW_LM629_SIM_PTY="$<TARGET_FILE:lm629-sim-pty>")

@@ -1,0 +1,517 @@
+#include "sim/pty_mode.h"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/signalfd.h>
+#include <sys/stat.h>
+#include <sys/timerfd.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <deque>
+#include <vector>
+
+#include "protocol/link/frame.h"
+#include "sim/plant_params.h"
+#include "sim/sim_arduino.h"
+
+namespace tvs::sim {
+
+ByteFaults::ByteFaults(double drop_rate, double corrupt_rate, uint64_t seed)
+    : drop_rate_(drop_rate), corrupt_rate_(corrupt_rate), rng_(seed) {}
+
+std::optional<uint8_t> ByteFaults::Apply(uint8_t byte) {
+  // No draw at rate 0, so a fault-free run costs nothing and one direction's faults do not
+  // shift the other's random sequence when only one rate is set.
+  if (drop_rate_ > 0.0 && uniform_(rng_) < drop_rate_) {
+    ++dropped_;
+    return std::nullopt;
+  }
+  if (corrupt_rate_ > 0.0 && uniform_(rng_) < corrupt_rate_) {
+    ++corrupted_;
+    return static_cast<uint8_t>(byte ^ (1u << (rng_() % 8)));
+  }
+  return byte;
+}
+
+bool InStall(int64_t t_ms, int64_t stall_ms, int64_t every_ms) {
+  if (stall_ms <= 0 || every_ms <= 0) {
+    return false;
+  }
+  return t_ms >= every_ms && t_ms % every_ms < stall_ms;
+}
+
+std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code) {
+  PtyOptions o;
+  CLI::App app{"lm629-sim: the simulated Arduino + LM629 + motor on a pseudo-terminal"};
+  app.allow_windows_style_options(false);
+  app.add_option("--link", o.link_path, "make a symlink PATH -> the pty slave (removed on exit)");
+  app.add_option("--baud", o.baud, "UART baud rate (8N1)")
+      ->check(CLI::IsMember({115200, 250000, 500000, 1000000}));
+  app.add_option("--time-scale", o.time_scale, "simulated seconds per wall-clock second")
+      ->check(CLI::Range(0.001, 1000.0));
+  int chips = 1;
+  app.add_option("--chips", chips, "LM629 chips fitted")->check(CLI::IsMember({1, 2}));
+  app.add_option("--params", o.params_path, "plant parameters (TOML, sim/dcx22l.toml layout)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--drop-rate", o.drop_rate, "probability a byte is dropped (both directions)")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--corrupt-rate", o.corrupt_rate, "probability a byte gets one bit flipped")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--seed", o.seed, "seed of the fault injection");
+  app.add_option("--stall-ms", o.stall_ms, "the link stops reading and sending for N ms ...")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--stall-every-ms", o.stall_every_ms, "... every M ms")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--reset-every-ms", o.reset_every_ms, "reset the board (as DTR) every M ms")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--disconnect-ms", o.disconnect_ms, "SIGUSR2 unplugs the pty for N ms")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--boot-ms", o.boot_ms, "firmware silent N ms after a reset (bootloader)")
+      ->check(CLI::NonNegativeNumber);
+  bool no_reset_on_open = false;
+  app.add_flag("--no-reset-on-open", no_reset_on_open, "opening the pty does not reset the board");
+  app.add_option("--duration-ms", o.duration_ms, "exit after N simulated ms (0: run until signal)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--tick-us", o.tick_us, "real-time tick")->check(CLI::Range(100, 100000));
+  std::vector<std::string> args;
+  for (int i = argc - 1; i >= 1; --i) {
+    args.emplace_back(argv[i]);
+  }
+  if (!args.empty() && args.back() == "pty") {
+    args.pop_back();
+  }
+  try {
+    app.parse(args);
+  } catch (const CLI::ParseError& e) {
+    *exit_code = app.exit(e);
+    return std::nullopt;
+  }
+  if (o.stall_ms > 0 && o.stall_every_ms > 0 && o.stall_ms >= o.stall_every_ms) {
+    std::fprintf(stderr, "lm629-sim: --stall-ms must be less than --stall-every-ms\n");
+    *exit_code = 2;
+    return std::nullopt;
+  }
+  o.chips = static_cast<uint8_t>(chips);
+  o.reset_on_open = !no_reset_on_open;
+  *exit_code = 0;
+  return o;
+}
+
+int RunPtyMode(int argc, char** argv) {
+  int exit_code = 0;
+  const std::optional<PtyOptions> options = ParsePtyOptions(argc, argv, &exit_code);
+  if (!options.has_value()) {
+    return exit_code;
+  }
+  return RunPtyMode(*options);
+}
+
+namespace {
+
+constexpr int64_t kNsPerMs = 1'000'000;
+/// Host->device bytes taken from the pty ahead of the simulated wire. Bounded so a flooding host
+/// meets back-pressure in the kernel's pty buffer (as a real UART's would) instead of an
+/// unbounded queue here; 64 bytes is 0.64 ms at 1 Mbaud, less than one tick.
+constexpr size_t kMaxHostBacklogBytes = 64;
+
+int64_t MonotonicNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+// Counts frames in one direction (the real decoder, so only good frames count).
+class FrameCounter {
+ public:
+  FrameCounter() : decoder_(buffer_, sizeof buffer_) {}
+  void Feed(uint8_t byte) {
+    if (decoder_.Process(byte) == protocol::link::DecodeStatus::kFrame) {
+      ++frames_;
+    }
+  }
+  uint64_t frames() const { return frames_; }
+
+ private:
+  uint8_t buffer_[protocol::link::kMaxFrameSize];
+  protocol::link::Decoder decoder_;
+  uint64_t frames_ = 0;
+};
+
+class PtyServer {
+ public:
+  explicit PtyServer(const PtyOptions& o, const SimArduino::Params& params)
+      : o_(o),
+        sim_(params),
+        to_device_faults_(o.drop_rate, o.corrupt_rate, o.seed),
+        to_host_faults_(o.drop_rate, o.corrupt_rate, o.seed ^ 0x9E3779B97F4A7C15ull) {}
+  ~PtyServer() {
+    ClosePty();
+    if (timer_fd_ >= 0) {
+      close(timer_fd_);
+    }
+    if (signal_fd_ >= 0) {
+      close(signal_fd_);
+    }
+  }
+
+  int Run();
+
+ private:
+  bool OpenPty();
+  void ClosePty();
+  bool UpdateLink();
+  void CheckConnected();
+  void HostClosed();
+  void ReadHost();
+  void WriteHost();
+  bool HandleSignal();  // false: exit
+  void PrintStats() const;
+  bool Stalled() const { return InStall(sim_.now_ns() / kNsPerMs, o_.stall_ms, o_.stall_every_ms); }
+
+  PtyOptions o_;
+  SimArduino sim_;
+  ByteFaults to_device_faults_;
+  ByteFaults to_host_faults_;
+  FrameCounter to_device_frames_;
+  FrameCounter to_host_frames_;
+  int master_fd_ = -1;
+  std::string slave_path_;
+  bool connected_ = false;
+  int timer_fd_ = -1;
+  int signal_fd_ = -1;
+  std::deque<uint8_t> to_host_;
+  int64_t reconnect_at_ns_ = -1;  // simulated time of the replug after SIGUSR2 (-1: none)
+  int64_t next_reset_ns_ = -1;
+  uint64_t bytes_read_ = 0;     // from the pty (before faults)
+  uint64_t bytes_written_ = 0;  // to the pty (after faults)
+  uint64_t bytes_lost_unplugged_ = 0;
+  uint64_t opens_ = 0;
+  uint64_t replugs_ = 0;
+};
+
+bool PtyServer::OpenPty() {
+  master_fd_ = posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+  if (master_fd_ < 0 || grantpt(master_fd_) != 0 || unlockpt(master_fd_) != 0) {
+    std::fprintf(stderr, "lm629-sim: cannot create a pty: %s\n", std::strerror(errno));
+    return false;
+  }
+  char name[128];
+  if (ptsname_r(master_fd_, name, sizeof name) != 0) {
+    std::fprintf(stderr, "lm629-sim: ptsname: %s\n", std::strerror(errno));
+    return false;
+  }
+  slave_path_ = name;
+  // Open and close the slave once: a slave that was never opened does not report POLLHUP on
+  // the master, one that was opened and closed does (checked on Linux 6.1), so the host's first
+  // open is seen by CheckConnected() as a transition like every later one. (No termios is set
+  // here: Linux reinitialises a pty's termios when its slave is next opened, so
+  // CheckConnected() sets raw mode when it sees the host's open.)
+  const int slave_fd = open(name, O_RDWR | O_NOCTTY);
+  if (slave_fd < 0) {
+    std::fprintf(stderr, "lm629-sim: cannot open %s: %s\n", name, std::strerror(errno));
+    return false;
+  }
+  close(slave_fd);
+  connected_ = false;
+  if (!UpdateLink()) {
+    return false;
+  }
+  std::printf("lm629-sim: pty %s\n", slave_path_.c_str());
+  std::fflush(stdout);
+  return true;
+}
+
+bool PtyServer::UpdateLink() {
+  if (o_.link_path.empty()) {
+    return true;
+  }
+  struct stat st {};
+  if (lstat(o_.link_path.c_str(), &st) == 0 && !S_ISLNK(st.st_mode)) {
+    std::fprintf(stderr,
+                 "lm629-sim: --link %s exists and is not a symlink; not replacing it\n",
+                 o_.link_path.c_str());
+    return false;
+  }
+  // symlink + rename: the link always points at a live slave or does not exist.
+  const std::string tmp = o_.link_path + ".tmp";
+  unlink(tmp.c_str());
+  if (symlink(slave_path_.c_str(), tmp.c_str()) != 0 ||
+      rename(tmp.c_str(), o_.link_path.c_str()) != 0) {
+    std::fprintf(
+        stderr, "lm629-sim: cannot link %s: %s\n", o_.link_path.c_str(), std::strerror(errno));
+    return false;
+  }
+  return true;
+}
+
+void PtyServer::ClosePty() {
+  if (master_fd_ >= 0) {
+    close(master_fd_);
+    master_fd_ = -1;
+  }
+  if (!o_.link_path.empty()) {
+    unlink(o_.link_path.c_str());
+  }
+  connected_ = false;
+}
+
+// A pty master reports POLLHUP (and read() fails with EIO) while no slave is open. Polled once
+// per wake-up instead of waiting on it, since POLLHUP cannot be masked and would spin the loop.
+void PtyServer::CheckConnected() {
+  if (master_fd_ < 0) {
+    return;
+  }
+  pollfd p{master_fd_, POLLIN, 0};
+  if (poll(&p, 1, 0) < 0) {
+    return;
+  }
+  const bool open_now = (p.revents & POLLHUP) == 0;
+  if (open_now && !connected_) {
+    ++opens_;
+    std::fprintf(stderr, "lm629-sim: host opened the pty\n");
+    // Raw mode at once, before anything is sent: the termios was reset by the open (see
+    // OpenPty), and a cooked line discipline would echo our bytes back as host input and eat
+    // control bytes (^R = 12h is in every hello). On a pty master tcsetattr sets the slave's
+    // termios; a host that sets its own raw mode afterwards changes nothing that matters.
+    termios tio{};
+    if (tcgetattr(master_fd_, &tio) == 0) {
+      cfmakeraw(&tio);
+      tcsetattr(master_fd_, TCSANOW, &tio);
+    }
+    if (o_.reset_on_open) {
+      sim_.Reset();  // opening the port toggles DTR: the Mega reboots (docs/firmware.md)
+    }
+    to_host_.clear();
+  }
+  if (!open_now && connected_) {
+    HostClosed();
+  }
+  connected_ = open_now;
+}
+
+void PtyServer::HostClosed() {
+  std::fprintf(stderr, "lm629-sim: host closed the pty\n");
+  bytes_lost_unplugged_ += to_host_.size();
+  to_host_.clear();
+  connected_ = false;
+}
+
+void PtyServer::ReadHost() {
+  if (!connected_ || Stalled()) {
+    return;
+  }
+  uint8_t buffer[kMaxHostBacklogBytes];
+  while (sim_.host_bytes_pending() < kMaxHostBacklogBytes) {
+    const size_t room = kMaxHostBacklogBytes - sim_.host_bytes_pending();
+    const ssize_t n = read(master_fd_, buffer, room);
+    if (n <= 0) {
+      if (n < 0 && errno == EIO) {
+        HostClosed();  // CheckConnected() sees it reopen
+      }
+      return;
+    }
+    bytes_read_ += static_cast<uint64_t>(n);
+    for (ssize_t i = 0; i < n; ++i) {
+      if (const std::optional<uint8_t> b = to_device_faults_.Apply(buffer[i])) {
+        to_device_frames_.Feed(*b);
+        sim_.HostWrite(&*b, 1);
+      }
+    }
+  }
+}
+
+void PtyServer::WriteHost() {
+  for (uint8_t b : sim_.TakeHostBytes()) {
+    to_host_frames_.Feed(b);
+    if (!connected_) {
+      ++bytes_lost_unplugged_;  // nobody listens: a USB CDC port drops it too
+      continue;
+    }
+    if (const std::optional<uint8_t> f = to_host_faults_.Apply(b)) {
+      to_host_.push_back(*f);
+    }
+  }
+  if (!connected_ || Stalled()) {
+    return;
+  }
+  while (!to_host_.empty()) {
+    uint8_t chunk[256];
+    size_t n = 0;
+    while (n < sizeof chunk && n < to_host_.size()) {
+      chunk[n] = to_host_[n];
+      ++n;
+    }
+    const ssize_t w = write(master_fd_, chunk, n);
+    if (w <= 0) {
+      return;  // EAGAIN: the host is not reading; keep the bytes for the next turn
+    }
+    to_host_.erase(to_host_.begin(), to_host_.begin() + w);
+    bytes_written_ += static_cast<uint64_t>(w);
+  }
+}
+
+bool PtyServer::HandleSignal() {
+  signalfd_siginfo info{};
+  while (read(signal_fd_, &info, sizeof info) == static_cast<ssize_t>(sizeof info)) {
+    switch (info.ssi_signo) {
+      case SIGINT:
+      case SIGTERM:
+        return false;
+      case SIGUSR1:
+        sim_.Reset();
+        break;
+      case SIGUSR2:
+        if (master_fd_ >= 0) {
+          ++replugs_;
+          bytes_lost_unplugged_ += to_host_.size();
+          to_host_.clear();
+          ClosePty();
+          reconnect_at_ns_ = sim_.now_ns() + o_.disconnect_ms * kNsPerMs;
+        }
+        break;
+      default:
+        break;
+    }
+  }
+  return true;
+}
+
+void PtyServer::PrintStats() const {
+  const SimArduino::Stats& s = sim_.stats();
+  std::fprintf(stderr,
+               "lm629-sim: stats: simulated %.3f s; host->device %llu bytes read, %llu frames, "
+               "%llu dropped, %llu corrupted; device->host %llu bytes written, %llu frames, "
+               "%llu dropped, %llu corrupted, %llu lost unplugged; %llu lost in resets; "
+               "%llu resets, %llu opens, %llu replugs\n",
+               static_cast<double>(sim_.now_ns()) / 1e9,
+               static_cast<unsigned long long>(bytes_read_),
+               static_cast<unsigned long long>(to_device_frames_.frames()),
+               static_cast<unsigned long long>(to_device_faults_.dropped()),
+               static_cast<unsigned long long>(to_device_faults_.corrupted()),
+               static_cast<unsigned long long>(bytes_written_),
+               static_cast<unsigned long long>(to_host_frames_.frames()),
+               static_cast<unsigned long long>(to_host_faults_.dropped()),
+               static_cast<unsigned long long>(to_host_faults_.corrupted()),
+               static_cast<unsigned long long>(bytes_lost_unplugged_),
+               static_cast<unsigned long long>(s.bytes_lost_in_reset),
+               static_cast<unsigned long long>(s.resets),
+               static_cast<unsigned long long>(opens_),
+               static_cast<unsigned long long>(replugs_));
+}
+
+int PtyServer::Run() {
+  sigset_t mask;
+  sigemptyset(&mask);
+  sigaddset(&mask, SIGINT);
+  sigaddset(&mask, SIGTERM);
+  sigaddset(&mask, SIGUSR1);
+  sigaddset(&mask, SIGUSR2);
+  if (sigprocmask(SIG_BLOCK, &mask, nullptr) != 0) {
+    std::fprintf(stderr, "lm629-sim: sigprocmask: %s\n", std::strerror(errno));
+    return 1;
+  }
+  signal(SIGPIPE, SIG_IGN);
+  signal_fd_ = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+  timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+  if (signal_fd_ < 0 || timer_fd_ < 0) {
+    std::fprintf(stderr, "lm629-sim: signalfd/timerfd: %s\n", std::strerror(errno));
+    return 1;
+  }
+  itimerspec spec{};
+  spec.it_interval.tv_sec = o_.tick_us / 1'000'000;
+  spec.it_interval.tv_nsec = (o_.tick_us % 1'000'000) * 1000;
+  spec.it_value = spec.it_interval;
+  timerfd_settime(timer_fd_, 0, &spec, nullptr);
+  if (!OpenPty()) {
+    return 1;
+  }
+  if (o_.reset_every_ms > 0) {
+    next_reset_ns_ = o_.reset_every_ms * kNsPerMs;
+  }
+  const int64_t wall_start_ns = MonotonicNs();
+  for (;;) {
+    const int64_t sim_target_ns =
+        static_cast<int64_t>(static_cast<double>(MonotonicNs() - wall_start_ns) * o_.time_scale);
+    if (o_.duration_ms > 0 && sim_target_ns >= o_.duration_ms * kNsPerMs) {
+      sim_.AdvanceTo(o_.duration_ms * kNsPerMs);
+      WriteHost();
+      break;
+    }
+    while (next_reset_ns_ >= 0 && sim_target_ns >= next_reset_ns_) {
+      sim_.AdvanceTo(next_reset_ns_);
+      sim_.Reset();
+      next_reset_ns_ += o_.reset_every_ms * kNsPerMs;
+    }
+    if (reconnect_at_ns_ >= 0 && sim_target_ns >= reconnect_at_ns_) {
+      reconnect_at_ns_ = -1;
+      if (!OpenPty()) {
+        return 1;
+      }
+    }
+    CheckConnected();
+    // Host bytes read now enter the wire at the simulated present, so catch up first.
+    sim_.AdvanceTo(sim_target_ns);
+    ReadHost();
+    WriteHost();
+
+    pollfd fds[3] = {{timer_fd_, POLLIN, 0}, {signal_fd_, POLLIN, 0}, {-1, 0, 0}};
+    nfds_t count = 2;
+    if (connected_ && master_fd_ >= 0 && !Stalled()) {
+      short events = 0;
+      if (sim_.host_bytes_pending() < kMaxHostBacklogBytes) {
+        events |= POLLIN;
+      }
+      if (!to_host_.empty()) {
+        events |= POLLOUT;
+      }
+      if (events != 0) {
+        fds[2] = {master_fd_, events, 0};
+        count = 3;
+      }
+    }
+    if (poll(fds, count, -1) < 0 && errno != EINTR) {
+      std::fprintf(stderr, "lm629-sim: poll: %s\n", std::strerror(errno));
+      return 1;
+    }
+    if ((fds[0].revents & POLLIN) != 0) {
+      uint64_t expirations = 0;
+      (void)!read(timer_fd_, &expirations, sizeof expirations);
+    }
+    if ((fds[1].revents & POLLIN) != 0 && !HandleSignal()) {
+      break;
+    }
+    if (count == 3 && (fds[2].revents & POLLHUP) != 0 && connected_) {
+      HostClosed();
+    }
+  }
+  PrintStats();
+  return 0;
+}
+
+}  // namespace
+
+int RunPtyMode(const PtyOptions& options) {
+  SimArduino::Params params;
+  params.chip_count = options.chips;
+  params.uart_baud = options.baud;
+  params.boot_ns = options.boot_ms * kNsPerMs;
+  if (!options.params_path.empty()) {
+    auto loaded = LoadPlantParams(options.params_path);
+    if (!loaded.has_value()) {
+      std::fprintf(stderr, "lm629-sim: %s\n", loaded.error().message.c_str());
+      return 2;
+    }
+    params.axis.plant = loaded.value();
+  }
+  PtyServer server(options, params);
+  return server.Run();
+}
+
+}  // namespace tvs::sim

@@ -1,0 +1,84 @@
+// The pty mode of lm629-sim: sim::SimArduino served on a pseudo-terminal in real time, with the
+// wire throttled to the baud rate in both directions and optional fault injection
+// (docs/simulator.md "The simulated Arduino and the pty"). Linux only (posix_openpt, timerfd,
+// signalfd, poll); the simulation itself is sim_arduino.h and stays pure.
+//
+// UNCERTAIN choices (docs/simulator.md lists them with their tests):
+//  * faults (--drop-rate, --corrupt-rate) hit both directions at the same rates, one seeded
+//    stream per direction (PtyModeTest.DropRateOne_*, CorruptRateOne_*);
+//  * a stall (--stall-ms/--stall-every-ms) holds the link, not the firmware: the bytes wait and
+//    the simulation keeps running (InStall.*);
+//  * opening the pty resets the board, as DTR does on a Mega, unless --no-reset-on-open
+//    (PtyModeTest.Sigusr1_*, HostClosesAndReopens_*);
+//  * while unplugged (SIGUSR2) the board keeps running; the replug resets it only through the
+//    host's open (PtyModeTest.Sigusr2_ReplugsOnNewPtyAtSameLink).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <random>
+#include <string>
+
+namespace tvs::sim {
+
+/// Per-byte fault injection, pure and seeded (the same seed gives the same faults). Each byte is
+/// first dropped with probability `drop_rate`, else corrupted (one random bit flipped) with
+/// probability `corrupt_rate`. Both rates in [0, 1].
+class ByteFaults {
+ public:
+  ByteFaults(double drop_rate, double corrupt_rate, uint64_t seed);
+
+  /// @returns nullopt if the byte is dropped, else the byte (possibly corrupted).
+  std::optional<uint8_t> Apply(uint8_t byte);
+
+  uint64_t dropped() const { return dropped_; }
+  uint64_t corrupted() const { return corrupted_; }
+
+ private:
+  double drop_rate_;
+  double corrupt_rate_;
+  std::mt19937_64 rng_;
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  uint64_t dropped_ = 0;
+  uint64_t corrupted_ = 0;
+};
+
+/// Whether the link is stalled at simulated time `t_ms`: stalls of `stall_ms` start every
+/// `every_ms` (the first at `every_ms`, none before), i.e. t in [k·M, k·M + N) for k >= 1.
+/// Either value 0 = never stalled.
+bool InStall(int64_t t_ms, int64_t stall_ms, int64_t every_ms);
+
+/// Options of the pty mode (command-line names in the comments).
+struct PtyOptions {
+  std::string link_path;         ///< --link PATH: symlink PATH -> slave, removed on exit
+  uint32_t baud = 1'000'000;     ///< --baud: 115200, 250000, 500000 or 1000000
+  double time_scale = 1.0;       ///< --time-scale X: simulated s per wall s
+  uint8_t chips = 1;             ///< --chips 1|2
+  std::string params_path;       ///< --params FILE.toml: plant parameters
+  double drop_rate = 0.0;        ///< --drop-rate P: per byte, both directions
+  double corrupt_rate = 0.0;     ///< --corrupt-rate P: per byte, both directions
+  uint64_t seed = 1;             ///< --seed N
+  int64_t stall_ms = 0;          ///< --stall-ms N: link stops N ms ...
+  int64_t stall_every_ms = 0;    ///< --stall-every-ms M: ... every M ms
+  int64_t reset_every_ms = 0;    ///< --reset-every-ms M: DTR-style reset every M ms
+  int64_t disconnect_ms = 1000;  ///< --disconnect-ms N: SIGUSR2 unplugs for N ms
+  int64_t boot_ms = 0;           ///< --boot-ms N: firmware silent N ms after a reset
+  bool reset_on_open = true;     ///< --no-reset-on-open clears it
+  int64_t duration_ms = 0;       ///< --duration-ms N: exit after N simulated ms (0: never)
+  int64_t tick_us = 1000;        ///< --tick-us: timerfd period
+};
+
+/// Parses the pty mode's command line (argv[0] is the program name; a leading "pty" word is
+/// skipped). @returns the options, or nullopt after printing a message (help: *exit_code 0,
+/// bad option: *exit_code 2).
+std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code);
+
+/// The pty mode: runs until SIGINT/SIGTERM (or --duration-ms) and returns the exit code (0 on a
+/// clean exit, 1 on a system error, 2 on bad options). Prints "lm629-sim: pty /dev/pts/N" on
+/// stdout (again after each SIGUSR2 replug) and statistics on stderr at exit.
+int RunPtyMode(int argc, char** argv);
+
+/// RunPtyMode after parsing.
+int RunPtyMode(const PtyOptions& options);
+
+}  // namespace tvs::sim

@@ -1,0 +1,415 @@
+// ByteFaults (pure) and the pty mode end to end: the real lm629-sim-pty program as a
+// subprocess, opened with the gateway's PosixSerialPort, as the daemon will.
+#include "sim/pty_mode.h"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gateway/posix_serial_port.h"
+#include "protocol/link/frame.h"
+#include "protocol/link/link_test_util.h"
+#include "protocol/link/messages.h"
+#include "tests/support/subprocess.h"
+
+namespace tvs::sim {
+namespace {
+
+namespace link = protocol::link;
+using link::testing::FromHex;
+using std::chrono::milliseconds;
+using testsupport::Subprocess;
+
+TEST(ByteFaults, ZeroRates_PassEveryByteUnchanged) {
+  ByteFaults faults(0.0, 0.0, 7);
+  for (int i = 0; i < 256; ++i) {
+    EXPECT_EQ(faults.Apply(static_cast<uint8_t>(i)), static_cast<uint8_t>(i));
+  }
+  EXPECT_EQ(faults.dropped(), 0u);
+  EXPECT_EQ(faults.corrupted(), 0u);
+}
+
+TEST(ByteFaults, DropRateOne_DropsEveryByte) {
+  ByteFaults faults(1.0, 0.0, 7);
+  for (int i = 0; i < 100; ++i) {
+    EXPECT_EQ(faults.Apply(0x55), std::nullopt);
+  }
+  EXPECT_EQ(faults.dropped(), 100u);
+}
+
+TEST(ByteFaults, CorruptRateOne_FlipsExactlyOneBitPerByte) {
+  ByteFaults faults(0.0, 1.0, 7);
+  for (int i = 0; i < 256; ++i) {
+    const std::optional<uint8_t> out = faults.Apply(static_cast<uint8_t>(i));
+    ASSERT_TRUE(out.has_value());
+    EXPECT_EQ(__builtin_popcount(static_cast<unsigned>(*out ^ i)), 1) << i;
+  }
+  EXPECT_EQ(faults.corrupted(), 256u);
+}
+
+TEST(ByteFaults, TenPercentDrop_SeededCountIsReproducibleAndNearRate) {
+  auto run = [](uint64_t seed) {
+    ByteFaults faults(0.1, 0.05, seed);
+    for (int i = 0; i < 10000; ++i) {
+      (void)faults.Apply(0x7E);
+    }
+    return std::make_pair(faults.dropped(), faults.corrupted());
+  };
+  const auto a = run(42);
+  EXPECT_EQ(a, run(42));
+  EXPECT_NE(a, run(43));
+  // Binomial(10000, 0.1): sd 30; corrupt: Binomial(9000, 0.05): sd 21. ±5 sd.
+  EXPECT_NEAR(static_cast<double>(a.first), 1000.0, 150.0);
+  EXPECT_NEAR(static_cast<double>(a.second), 450.0, 105.0);
+}
+
+TEST(InStall, StallsOfNmsEveryMms_StartAtMNotBefore) {
+  EXPECT_FALSE(InStall(0, 100, 1000));
+  EXPECT_FALSE(InStall(999, 100, 1000));
+  EXPECT_TRUE(InStall(1000, 100, 1000));
+  EXPECT_TRUE(InStall(1099, 100, 1000));
+  EXPECT_FALSE(InStall(1100, 100, 1000));
+  EXPECT_TRUE(InStall(2050, 100, 1000));
+  EXPECT_FALSE(InStall(2050, 0, 1000));
+  EXPECT_FALSE(InStall(2050, 100, 0));
+}
+
+TEST(PtyOptions, Defaults_AndPtyWordSkipped) {
+  const char* argv[] = {"lm629-sim", "pty", "--baud", "115200", "--chips", "2"};
+  int code = -1;
+  const std::optional<PtyOptions> o = ParsePtyOptions(6, const_cast<char**>(argv), &code);
+  ASSERT_TRUE(o.has_value());
+  EXPECT_EQ(code, 0);
+  EXPECT_EQ(o->baud, 115200u);
+  EXPECT_EQ(o->chips, 2);
+  EXPECT_EQ(o->time_scale, 1.0);
+  EXPECT_TRUE(o->reset_on_open);
+}
+
+TEST(PtyOptions, UnsupportedBaud_ExitCodeNonZero) {
+  const char* argv[] = {"lm629-sim", "--baud", "9600"};
+  int code = 0;
+  EXPECT_FALSE(ParsePtyOptions(3, const_cast<char**>(argv), &code).has_value());
+  EXPECT_NE(code, 0);
+}
+
+// ---- the program on a real pty ------------------------------------------------------------
+
+constexpr milliseconds kStartTimeout{5000};
+constexpr milliseconds kReplyTimeout{3000};
+
+class PtyModeTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    link_path_ = std::filesystem::temp_directory_path() /
+                 ("lm629-sim-test-" + std::to_string(getpid()) + "-" +
+                  ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  }
+  void TearDown() override { std::filesystem::remove(link_path_); }
+
+  // Starts the simulator with `extra` options and --link, and returns the slave path it printed.
+  std::string Start(std::vector<std::string> extra) {
+    std::vector<std::string> argv = {GW_LM629_SIM_PTY, "--link", link_path_.string()};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    sim_ = std::make_unique<Subprocess>(argv, /*merge_stderr=*/true);
+    return ReadPtyLine();
+  }
+  std::string ReadPtyLine() {
+    const std::string prefix = "lm629-sim: pty ";
+    const std::optional<std::string> line = WaitForLine(prefix);
+    if (!line.has_value()) {
+      ADD_FAILURE() << "no pty line";
+      return {};
+    }
+    return line->substr(prefix.size());
+  }
+  // Skips output lines until one starts with `prefix`.
+  std::optional<std::string> WaitForLine(const std::string& prefix) {
+    while (std::optional<std::string> line = sim_->ReadLine(kStartTimeout)) {
+      if (line->rfind(prefix, 0) == 0) {
+        return line;
+      }
+    }
+    return std::nullopt;
+  }
+  std::unique_ptr<gateway::PosixSerialPort> Open(uint32_t baud) {
+    auto port = gateway::PosixSerialPort::Open(link_path_.string(), baud);
+    if (!port.has_value()) {
+      ADD_FAILURE() << "open failed";
+      return nullptr;
+    }
+    return std::move(port.value());
+  }
+  // SIGTERM, exit code, and the stats line.
+  std::string Stop() {
+    sim_->Signal(SIGTERM);
+    std::string stats;
+    while (auto line = sim_->ReadLine(kStartTimeout)) {
+      if (line->find("stats:") != std::string::npos) {
+        stats = *line;
+      }
+    }
+    EXPECT_EQ(sim_->Wait(kStartTimeout), std::optional<int>(0));
+    return stats;
+  }
+
+  std::filesystem::path link_path_;
+  std::unique_ptr<Subprocess> sim_;
+};
+
+bool WriteAll(gateway::PosixSerialPort& port, const std::vector<uint8_t>& bytes) {
+  size_t done = 0;
+  while (done < bytes.size()) {
+    auto n = port.Write(std::span<const uint8_t>(bytes).subspan(done));
+    if (!n.has_value()) {
+      return false;
+    }
+    done += n.value();
+    if (n.value() == 0) {
+      pollfd p{port.fd(), POLLOUT, 0};
+      ::poll(&p, 1, 100);
+    }
+  }
+  return true;
+}
+
+// Reads frames until `count` non-telemetry frames with `type` arrived or `timeout` passed.
+std::vector<std::vector<uint8_t>> ReadFrames(gateway::PosixSerialPort& port,
+                                             link::MessageType type,
+                                             size_t count,
+                                             milliseconds timeout) {
+  std::vector<std::vector<uint8_t>> frames;
+  uint8_t buffer[link::kMaxFrameSize];
+  link::Decoder decoder(buffer, sizeof buffer);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (frames.size() < count && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{port.fd(), POLLIN, 0};
+    ::poll(&p, 1, 20);
+    uint8_t bytes[256];
+    auto n = port.Read(bytes);
+    if (!n.has_value()) {
+      break;
+    }
+    for (size_t i = 0; i < n.value(); ++i) {
+      if (decoder.Process(bytes[i]) == link::DecodeStatus::kFrame &&
+          decoder.content()[1] == static_cast<uint8_t>(type)) {
+        frames.emplace_back(decoder.content(), decoder.content() + decoder.content_size());
+      }
+    }
+  }
+  return frames;
+}
+
+const std::vector<uint8_t> kHelloSeq1 = FromHex("7E 01 01 01 D8 BC 7E");  // link-protocol.md
+
+TEST_F(PtyModeTest, HelloOverPty_RepliesHelloWithChipCount_LinkRemovedOnExit) {
+  const std::string slave = Start({"--chips", "2"});
+  ASSERT_FALSE(slave.empty());
+  EXPECT_EQ(std::filesystem::read_symlink(link_path_).string(), slave);
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  ASSERT_TRUE(WriteAll(*port, kHelloSeq1));
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 2, kReplyTimeout);
+  // The boot hello (opening the port resets the board) and then the reply to sequence 1.
+  ASSERT_FALSE(frames.empty());
+  const std::vector<uint8_t>& reply = frames.back();
+  ASSERT_EQ(reply.size(), 18u);
+  EXPECT_EQ(reply[2], 1) << "sequence";
+  EXPECT_EQ(reply[7], 2) << "chip count";
+  port.reset();
+  const std::string stats = Stop();
+  EXPECT_NE(stats.find("host->device 7 bytes read, 1 frames, 0 dropped"), std::string::npos)
+      << stats;
+  EXPECT_FALSE(std::filesystem::is_symlink(link_path_));
+}
+
+TEST_F(PtyModeTest, HostOpensWithoutSettingRawMode_BootHelloArrivesUnmangled) {
+  ASSERT_FALSE(Start({}).empty());
+  // A plain open(): the pty's termios is cooked (echo, ICANON: 12h = ^R would be eaten).
+  const int fd = ::open(link_path_.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
+  ASSERT_GE(fd, 0);
+  std::vector<uint8_t> got;
+  const auto deadline = std::chrono::steady_clock::now() + kReplyTimeout;
+  while (got.size() < 23 && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{fd, POLLIN, 0};
+    ::poll(&p, 1, 20);
+    uint8_t bytes[64];
+    const ssize_t n = ::read(fd, bytes, sizeof bytes);
+    if (n > 0) {
+      got.insert(got.end(), bytes, bytes + n);
+    }
+  }
+  ::close(fd);
+  EXPECT_EQ(link::testing::ToHex(got),
+            "7E 01 81 00 01 00 01 00 01 00 7A 12 00 00 7D 5D 00 0F 42 40 A3 50 7E");
+  // Nothing was echoed back into the device.
+  EXPECT_NE(Stop().find("host->device 0 bytes read"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, Baud115200_TwentyHellos_TakeAtLeastTheirWireTime) {
+  ASSERT_FALSE(Start({"--baud", "115200"}).empty());
+  auto port = Open(115200);
+  ASSERT_NE(port, nullptr);
+  // Let the boot hello (reset on open) come and go first.
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);
+  std::vector<uint8_t> burst;
+  for (int i = 0; i < 20; ++i) {
+    burst.insert(burst.end(), kHelloSeq1.begin(), kHelloSeq1.end());
+  }
+  const auto start = std::chrono::steady_clock::now();
+  ASSERT_TRUE(WriteAll(*port, burst));
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 20, milliseconds(5000));
+  const auto elapsed = std::chrono::steady_clock::now() - start;
+  ASSERT_EQ(frames.size(), 20u);
+  // 140 bytes in, then 20 x 23 = 460 bytes out, overlapping with the input but each direction
+  // at 10 bits / 115200: the output alone needs 460 * 10 / 115200 s = 39.9 ms.
+  EXPECT_GE(elapsed, std::chrono::microseconds(int64_t{460} * 10 * 1'000'000 / 115200));
+  RecordProperty(
+      "twenty_hellos_115200_us",
+      std::to_string(std::chrono::duration_cast<std::chrono::microseconds>(elapsed).count()));
+  port.reset();
+  EXPECT_NE(Stop().find("host->device 140 bytes read, 20 frames"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, Baud115200_HostToDevice_RequestBehind400BytesWaitsTheirWireTime) {
+  ASSERT_FALSE(Start({"--baud", "115200"}).empty());
+  auto port = Open(115200);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
+  // 50 frames with a wrong CRC (dropped silently by the firmware, no reply), then a hello.
+  std::vector<uint8_t> bytes;
+  for (int i = 0; i < 50; ++i) {
+    const std::vector<uint8_t> bad = FromHex("7E 01 01 01 D8 BD 7E 7E");
+    bytes.insert(bytes.end(), bad.begin(), bad.end());
+  }
+  bytes.insert(bytes.end(), kHelloSeq1.begin(), kHelloSeq1.end());
+  const auto start = std::chrono::steady_clock::now();
+  ASSERT_TRUE(WriteAll(*port, bytes));
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 1, milliseconds(5000));
+  const auto elapsed = std::chrono::steady_clock::now() - start;
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0][2], 1);
+  // 407 bytes in before the hello is complete, then its reply (22+ bytes) out.
+  EXPECT_GE(elapsed, std::chrono::microseconds(int64_t{407 + 22} * 10 * 1'000'000 / 115200));
+  port.reset();
+  EXPECT_NE(Stop().find("host->device 407 bytes read, 1 frames"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, TimeScale100_FiveSimulatedSecondsPassInUnderTwoAndAHalfWallSeconds) {
+  ASSERT_FALSE(Start({"--time-scale", "100", "--duration-ms", "5000"}).empty());
+  const auto start = std::chrono::steady_clock::now();
+  std::string stats;
+  while (auto line = sim_->ReadLine(milliseconds(5000))) {
+    if (line->find("stats:") != std::string::npos) {
+      stats = *line;
+    }
+  }
+  EXPECT_EQ(sim_->Wait(milliseconds(5000)), std::optional<int>(0));
+  EXPECT_LT(std::chrono::steady_clock::now() - start, milliseconds(2500));
+  EXPECT_NE(stats.find("stats: simulated 5.0"), std::string::npos) << stats;
+}
+
+TEST_F(PtyModeTest, DropRateOne_NoReplyAndStatsCountDroppedBytes) {
+  ASSERT_FALSE(Start({"--drop-rate", "1", "--seed", "3"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  ASSERT_TRUE(WriteAll(*port, kHelloSeq1));
+  EXPECT_TRUE(ReadFrames(*port, link::MessageType::kHelloReply, 1, milliseconds(300)).empty());
+  port.reset();
+  const std::string stats = Stop();
+  EXPECT_NE(stats.find("host->device 7 bytes read, 0 frames, 7 dropped, 0 corrupted"),
+            std::string::npos)
+      << stats;
+  // The boot hello after the open was dropped on the way out: 23 bytes. (The frame count may
+  // also include the power-up hello, sent before any host was connected.)
+  EXPECT_NE(stats.find("device->host 0 bytes written, "), std::string::npos) << stats;
+  EXPECT_NE(stats.find(" frames, 23 dropped, 0 corrupted, "), std::string::npos) << stats;
+}
+
+TEST_F(PtyModeTest, CorruptRateOne_NoReplyAndStatsCountCorruptedBytes) {
+  ASSERT_FALSE(Start({"--corrupt-rate", "1", "--seed", "5"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  ASSERT_TRUE(WriteAll(*port, kHelloSeq1));
+  EXPECT_TRUE(ReadFrames(*port, link::MessageType::kHelloReply, 1, milliseconds(300)).empty());
+  port.reset();
+  const std::string stats = Stop();
+  // Every byte has one bit flipped: no frame survives in either direction.
+  EXPECT_NE(stats.find("host->device 7 bytes read, 0 frames, 0 dropped, 7 corrupted"),
+            std::string::npos)
+      << stats;
+  EXPECT_NE(stats.find("device->host 23 bytes written, "), std::string::npos) << stats;
+  EXPECT_NE(stats.find(" frames, 0 dropped, 23 corrupted, "), std::string::npos) << stats;
+}
+
+TEST_F(PtyModeTest, ResetEvery100ms_BootHelloEveryReset) {
+  ASSERT_FALSE(Start({"--reset-every-ms", "100", "--no-reset-on-open"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 3, milliseconds(3000));
+  ASSERT_EQ(frames.size(), 3u);
+  for (const auto& f : frames) {
+    EXPECT_EQ(f[2], 0) << "boot announcements only";
+  }
+  port.reset();
+  EXPECT_EQ(Stop().find(" 0 resets"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, HostClosesAndReopens_SimulatorKeepsServing) {
+  ASSERT_FALSE(Start({}).empty());
+  for (int round = 0; round < 2; ++round) {
+    auto port = Open(1000000);
+    ASSERT_NE(port, nullptr);
+    ASSERT_TRUE(WriteAll(*port, kHelloSeq1));
+    const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 2, kReplyTimeout);
+    ASSERT_FALSE(frames.empty()) << "round " << round;
+    EXPECT_EQ(frames.back()[2], 1) << "round " << round;
+    port.reset();
+    // Reopening before the simulator noticed the close would look like one long session.
+    ASSERT_TRUE(WaitForLine("lm629-sim: host closed the pty").has_value()) << "round " << round;
+  }
+  EXPECT_NE(Stop().find("2 opens"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, Sigusr1_ResetsBoard_BootHelloSentAgain) {
+  ASSERT_FALSE(Start({}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
+  sim_->Signal(SIGUSR1);
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0][2], 0) << "boot announcement carries sequence 0";
+  port.reset();
+  EXPECT_NE(Stop().find("2 resets"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, Sigusr2_ReplugsOnNewPtyAtSameLink) {
+  const std::string first = Start({"--disconnect-ms", "200"});
+  ASSERT_FALSE(first.empty());
+  sim_->Signal(SIGUSR2);
+  const std::string second = ReadPtyLine();
+  ASSERT_FALSE(second.empty());
+  EXPECT_EQ(std::filesystem::read_symlink(link_path_).string(), second);
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  ASSERT_TRUE(WriteAll(*port, kHelloSeq1));
+  const auto frames = ReadFrames(*port, link::MessageType::kHelloReply, 2, kReplyTimeout);
+  ASSERT_FALSE(frames.empty());
+  EXPECT_EQ(frames.back()[2], 1);
+  port.reset();
+  EXPECT_NE(Stop().find("1 replugs"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tvs::sim
