@@ -18,15 +18,15 @@ gw_add_gtest(link_client_test
   LIBS gw_link_client gw_firmware_core util)
 target_link_libraries(link_client_test PRIVATE gw_test_support)
 # End to end through lm629-sim's pty mode, when the simulator is part of this build.
-if(TARGET lm629-sim-pty)
-  add_dependencies(link_client_test lm629-sim-pty)
+if(TARGET lm629-sim)
+  add_dependencies(link_client_test lm629-sim)
   target_compile_definitions(link_client_test PRIVATE
-    GW_LM629_SIM_PTY="$<TARGET_FILE:lm629-sim-pty>")
+    GW_LM629_SIM_PTY="$<TARGET_FILE:lm629-sim>")
 endif()
 
-# Benchmark: round-trip latency and telemetry rate through lm629-sim-pty (docs/benchmarks.md).
+# Benchmark: round-trip latency and telemetry rate through lm629-sim (docs/benchmarks.md).
 add_executable(link-bench ${PROJECT_SOURCE_DIR}/tools/link_bench.cpp)
 target_link_libraries(link-bench PRIVATE gw_link_client)
-if(TARGET lm629-sim-pty)
-  add_dependencies(link-bench lm629-sim-pty)
+if(TARGET lm629-sim)
+  add_dependencies(link-bench lm629-sim)
 endif()

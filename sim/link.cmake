@@ -11,13 +11,10 @@ find_package(CLI11 REQUIRED)
 add_library(gw_sim_pty STATIC pty_mode.cpp)
 target_link_libraries(gw_sim_pty PUBLIC gw_sim_arduino PRIVATE CLI11::CLI11)
 
-# A runnable pty simulator until lm629-sim's main calls RunPtyMode() (then this can go).
-add_executable(lm629-sim-pty pty_mode_main.cpp)
-target_link_libraries(lm629-sim-pty PRIVATE gw_sim_pty)
 
 gw_add_gtest(sim_link_test
   SOURCES sim_arduino_test.cpp pty_mode_test.cpp
   LIBS gw_sim_pty gw_sys gw_test_support gw_link)
-add_dependencies(sim_link_test lm629-sim-pty)
+add_dependencies(sim_link_test lm629-sim)
 target_compile_definitions(sim_link_test PRIVATE
-  GW_LM629_SIM_PTY="$<TARGET_FILE:lm629-sim-pty>")
+  GW_LM629_SIM_PTY="$<TARGET_FILE:lm629-sim>")

@@ -1,6 +1,6 @@
 // lm629-sim: the simulated Arduino + LM629 + motor. Subcommands:
 //   lm629-sim experiment [options]   the paper's experiment offline (sim/experiment.h)
-//   lm629-sim pty ...                the simulated axis on a pseudo-terminal (not built yet)
+//   lm629-sim [pty] [OPTIONS]        the simulated axis on a pseudo-terminal (default mode)
 // Exceptions are allowed here only (CLI11 parsing, before any simulation runs): main catches
 // everything and exits with a message (STYLE.md rule 11).
 #include <CLI/CLI.hpp>
@@ -16,6 +16,7 @@
 #include "lm629/error.h"
 #include "sim/experiment.h"
 #include "sim/plant_params.h"
+#include "sim/pty_mode.h"
 #include "sim/svg_plot.h"
 
 namespace {
@@ -340,14 +341,16 @@ int Main(int argc, char** argv) {
       ->add_option("--friction-spread", options.config.friction_spread, "per-run friction spread")
       ->capture_default_str();
 
-  CLI::App* pty = app.add_subcommand("pty", "serve the simulated axis on a pseudo-terminal");
-  pty->allow_extras();
+  app.add_subcommand("pty", "serve the simulated axis on a pseudo-terminal (the default)")
+      ->allow_extras();
 
-  CLI11_PARSE(app, argc, argv);
-  if (pty->parsed()) {
-    std::fprintf(stderr, "lm629-sim: the pty mode is not built yet\n");
-    return 2;
+  // Everything but `experiment` and the top-level --help is the pty mode, which parses its
+  // own options (and its own --help; a leading `pty` word is skipped there).
+  const std::string first = argc > 1 ? argv[1] : "";
+  if (first != "experiment" && first != "-h" && first != "--help") {
+    return tvs::sim::RunPtyMode(argc, argv);
   }
+  CLI11_PARSE(app, argc, argv);
   return RunExperimentCommand(options);
 }
 

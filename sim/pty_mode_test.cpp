@@ -1,4 +1,4 @@
-// ByteFaults (pure) and the pty mode end to end: the real lm629-sim-pty program as a
+// ByteFaults (pure) and the pty mode end to end: the real lm629-sim program as a
 // subprocess, opened with the gateway's PosixSerialPort, as the daemon will.
 #include "sim/pty_mode.h"
 

@@ -13,10 +13,10 @@ gw_add_gtest(sim_axis_test
           svg_plot_test.cpp
   LIBS gw_sim_axis)
 
-# The lm629-sim tool (experiment subcommand; the pty mode comes later). CLI11 is header-only.
+# The lm629-sim tool: the pty mode (gw_sim_pty, sim/link.cmake) and `experiment`.
 find_package(CLI11 REQUIRED)
 add_executable(lm629-sim lm629_sim_main.cpp)
-target_link_libraries(lm629-sim PRIVATE gw_sim_axis CLI11::CLI11)
+target_link_libraries(lm629-sim PRIVATE gw_sim_axis gw_sim_pty CLI11::CLI11)
 
 # The full 25-move experiment with its acceptance criteria (ExperimentAcceptance.DISABLED_*,
 # skipped by the unit run) as one `slow` CTest test.

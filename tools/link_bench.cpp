@@ -64,7 +64,7 @@ pid_t StartSim(const Options& o, uint32_t baud, const std::string& link) {
           tick.c_str(),
           "--no-reset-on-open",
           static_cast<char*>(nullptr));
-    std::perror("link-bench: exec lm629-sim-pty");
+    std::perror("link-bench: exec lm629-sim");
     _exit(127);
   }
   return pid;
@@ -160,7 +160,7 @@ bool RunOne(const Options& o, uint32_t baud, Figures* f) {
 int main(int argc, char** argv) {
   Options o;
   o.sim =
-      (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "lm629-sim-pty").string();
+      (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "lm629-sim").string();
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -187,7 +187,7 @@ int main(int argc, char** argv) {
   }
   if (!std::filesystem::exists(o.sim)) {
     std::fprintf(
-        stderr, "link-bench: %s not found (build lm629-sim-pty, or pass --sim)\n", o.sim.c_str());
+        stderr, "link-bench: %s not found (build lm629-sim, or pass --sim)\n", o.sim.c_str());
     return 1;
   }
   SetLogLevel(LogLevel::kWarning);
