@@ -38,7 +38,8 @@ int main(int argc, char** argv) {
   const unsigned char answer[8] = {0x43, 0x00, 0x10, 0x00, 0x92, 0x01, 0x02, 0x00};
   std::memcpy(tx.data, answer, 8);
   while (::read(fd, &rx, sizeof rx) == static_cast<ssize_t>(sizeof rx)) {
-    if (::write(fd, &tx, sizeof tx) != static_cast<ssize_t>(sizeof tx)) return 1;
+    if (::write(fd, &tx, sizeof tx) != static_cast<ssize_t>(sizeof tx))
+      return 1;
   }
   return 0;
 }

@@ -43,7 +43,8 @@ std::string g_bin;
 
 CanFrame Frame(const std::string& text) {
   auto f = ParseCanFrame(text);
-  if (!f) Die("bad frame " + text);
+  if (!f)
+    Die("bad frame " + text);
   return f.value();
 }
 
@@ -51,37 +52,49 @@ std::unique_ptr<SocketCanBus> OpenBus() {
   SocketCanBus::Options o;
   o.receive_errors = false;
   auto bus = SocketCanBus::Open(g_iface, o);
-  if (!bus) Die(bus.error().Describe());
+  if (!bus)
+    Die(bus.error().Describe());
   return std::move(bus).value();
 }
 
 // Waits for the next frame with `id`; false at timeout.
-bool WaitFor(SocketCanBus& bus, uint32_t id, std::chrono::milliseconds timeout,
+bool WaitFor(SocketCanBus& bus,
+             uint32_t id,
+             std::chrono::milliseconds timeout,
              CanFrame* out = nullptr) {
   const auto deadline = Clock::now() + timeout;
   for (;;) {
     auto ev = bus.Receive();
-    if (!ev) Die(ev.error().Describe());
+    if (!ev)
+      Die(ev.error().Describe());
     if (ev.value()) {
       if (auto* f = std::get_if<ReceivedFrame>(&*ev.value()); f && f->frame.id == id) {
-        if (out) *out = f->frame;
+        if (out)
+          *out = f->frame;
         return true;
       }
       continue;
     }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
-    if (left.count() <= 0) return false;
+    const auto left =
+        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+    if (left.count() <= 0)
+      return false;
     pollfd p{bus.fd(), POLLIN, 0};
     ::poll(&p, 1, static_cast<int>(left.count()));
   }
 }
 
 std::unique_ptr<Subprocess> StartDaemon(SocketCanBus& bus, int node, const char* heartbeat_ms) {
-  auto gw = std::make_unique<Subprocess>(
-      std::vector<std::string>{g_bin + "/tvs-gatewayd", "--can", g_iface, "--node-id",
-                               std::to_string(node), "--heartbeat-ms", heartbeat_ms},
-      /*merge_stderr=*/true);
-  if (!WaitFor(bus, 0x700u + node, std::chrono::seconds(10))) Die("daemon did not boot");
+  auto gw = std::make_unique<Subprocess>(std::vector<std::string>{g_bin + "/tvs-gatewayd",
+                                                                  "--can",
+                                                                  g_iface,
+                                                                  "--node-id",
+                                                                  std::to_string(node),
+                                                                  "--heartbeat-ms",
+                                                                  heartbeat_ms},
+                                         /*merge_stderr=*/true);
+  if (!WaitFor(bus, 0x700u + node, std::chrono::seconds(10)))
+    Die("daemon did not boot");
   return gw;
 }
 
@@ -90,7 +103,8 @@ std::string StopDaemon(Subprocess& gw) {
   gw.Signal(SIGTERM);
   std::string stats;
   while (auto line = gw.ReadLine(std::chrono::seconds(10))) {
-    if (line->find("stopped:") != std::string::npos) stats = *line;
+    if (line->find("stopped:") != std::string::npos)
+      stats = *line;
   }
   gw.Wait(std::chrono::seconds(5));
   return stats;
@@ -117,7 +131,8 @@ double SdoRoundTrip(SocketCanBus& bus, int node) {
   const CanFrame req = Frame(text);
   const auto t0 = Clock::now();
   bus.Send(req);
-  if (!WaitFor(bus, 0x580u + node, std::chrono::seconds(2))) Die("SDO timeout");
+  if (!WaitFor(bus, 0x580u + node, std::chrono::seconds(2)))
+    Die("SDO timeout");
   return std::chrono::duration<double, std::micro>(Clock::now() - t0).count();
 }
 
@@ -142,7 +157,8 @@ void SdoBenchmark(int requests) {
   std::printf("SDO expedited upload 0x1000, %d requests each, interleaved:\n", requests);
   std::printf("  tvs-gatewayd : p50 %7.1f us  p99 %7.1f us\n", d.p50_us, d.p99_us);
   std::printf("  can-echo     : p50 %7.1f us  p99 %7.1f us\n", e.p50_us, e.p99_us);
-  std::printf("  ratio        : p50 %.2f  p99 %.2f  (target <= 1.5)\n", d.p50_us / e.p50_us,
+  std::printf("  ratio        : p50 %.2f  p99 %.2f  (target <= 1.5)\n",
+              d.p50_us / e.p50_us,
               d.p99_us / e.p99_us);
 }
 
@@ -153,8 +169,11 @@ void RpdoFlood(int frames) {
   auto gw = StartDaemon(*bus, 5, "0");
   // RPDO1 on 0x205 mapped to the 8-bit dummy object 0x0005: the node processes every frame
   // (decode, map, write) and keeps nothing. The standard mapping procedure:
-  const char* setup[] = {"605#2300140105020080", "605#2F00160000000000", "605#2300160108000500",
-                         "605#2F00160001000000", "605#2300140105020000"};
+  const char* setup[] = {"605#2300140105020080",
+                         "605#2F00160000000000",
+                         "605#2300160108000500",
+                         "605#2F00160001000000",
+                         "605#2300140105020000"};
   long setup_frames = 0;
   for (const char* s : setup) {
     bus->Send(Frame(s));
@@ -186,10 +205,14 @@ void RpdoFlood(int frames) {
   const std::string stats = StopDaemon(*gw);
   const long processed = Counter(stats, "frames_in") - setup_frames;
   const long dropped = Counter(stats, "kernel_dropped");
-  std::printf("RPDO flood: %d frames sent in %.3f s (%.0f frames/s offered)\n", frames, seconds,
+  std::printf("RPDO flood: %d frames sent in %.3f s (%.0f frames/s offered)\n",
+              frames,
+              seconds,
               frames / seconds);
   std::printf("  daemon processed %ld, kernel dropped %ld: %s at %.0f frames/s (target >= 20000)\n",
-              processed, dropped, processed == frames && dropped == 0 ? "zero loss" : "LOSS",
+              processed,
+              dropped,
+              processed == frames && dropped == 0 ? "zero loss" : "LOSS",
               processed / seconds);
 }
 
@@ -200,7 +223,8 @@ double CpuSeconds(pid_t pid) {
   std::string field;
   long utime = 0, stime = 0;
   for (int i = 3; fields >> field; ++i) {
-    if (i == 14) utime = std::atol(field.c_str());
+    if (i == 14)
+      utime = std::atol(field.c_str());
     if (i == 15) {
       stime = std::atol(field.c_str());
       break;
@@ -220,7 +244,10 @@ void Idle(int seconds) {
   const double c1 = CpuSeconds(gw->pid());
   const std::string stats = StopDaemon(*gw);
   std::printf("Idle %d s (heartbeat 1000 ms): CPU %.0f ms (%.3f %%), %ld epoll wake-ups in all\n",
-              seconds, (c1 - c0) * 1000, (c1 - c0) / seconds * 100, Counter(stats, "wakeups"));
+              seconds,
+              (c1 - c0) * 1000,
+              (c1 - c0) / seconds * 100,
+              Counter(stats, "wakeups"));
 }
 
 }  // namespace
@@ -230,10 +257,14 @@ int main(int argc, char** argv) {
   int requests = 2000, flood = 100000, idle_s = 10;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--iface") g_iface = argv[i + 1];
-    if (a == "--requests") requests = std::atoi(argv[i + 1]);
-    if (a == "--flood") flood = std::atoi(argv[i + 1]);
-    if (a == "--idle-s") idle_s = std::atoi(argv[i + 1]);
+    if (a == "--iface")
+      g_iface = argv[i + 1];
+    if (a == "--requests")
+      requests = std::atoi(argv[i + 1]);
+    if (a == "--flood")
+      flood = std::atoi(argv[i + 1]);
+    if (a == "--idle-s")
+      idle_s = std::atoi(argv[i + 1]);
   }
   SdoBenchmark(requests);
   RpdoFlood(flood);

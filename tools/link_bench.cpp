@@ -159,8 +159,7 @@ bool RunOne(const Options& o, uint32_t baud, Figures* f) {
 
 int main(int argc, char** argv) {
   Options o;
-  o.sim =
-      (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "lm629-sim").string();
+  o.sim = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "lm629-sim").string();
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
