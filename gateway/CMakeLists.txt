@@ -34,8 +34,8 @@ gw_add_gtest(gateway_config_test
 target_compile_definitions(gateway_config_test PRIVATE GW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The serial link client (gw_link_client) and the CiA 402 drive (gw_drive).
-include(link.cmake OPTIONAL)
-include(drive.cmake OPTIONAL)
+include(link.cmake)
+include(drive.cmake)
 
 # The daemon. libsystemd (Debian libsystemd-dev) for sd_notify / the watchdog of a
 # Type=notify unit; it is a no-op when not started by systemd.
@@ -43,10 +43,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_library(gw_daemon STATIC daemon.cpp od_export.cpp)
 target_link_libraries(gw_daemon PUBLIC gw_config gw_canopen gw_canopen_eds PRIVATE PkgConfig::SYSTEMD)
-foreach(optional_backend gw_drive gw_link_client)
-  if(TARGET ${optional_backend})
-    target_link_libraries(gw_daemon PUBLIC ${optional_backend})
-  endif()
-endforeach()
+target_link_libraries(gw_daemon PUBLIC gw_drive gw_link_client)
 add_executable(tvs-gatewayd main.cpp)
 target_link_libraries(tvs-gatewayd PRIVATE gw_daemon)

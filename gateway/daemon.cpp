@@ -49,11 +49,11 @@ Daemon::Daemon(const GatewayConfig& config) : config_(config) {}
 Daemon::~Daemon() = default;
 
 Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const GatewayConfig& config) {
-  if (config.backend != "none") {
-    return Unexpected(
-        StartError{kExitUsage,
-                   "backend '" + config.backend +
-                       "' is not available in this build yet (only 'none': communication only)"});
+  if (config.backend != "none" && config.backend != "sim") {
+    return Unexpected(StartError{
+        kExitUsage,
+        "backend '" + config.backend +
+            "' is not available in this build yet (only 'none': communication only, and 'sim')"});
   }
   std::unique_ptr<Daemon> d(new Daemon(config));
   auto loop = EventLoop::Create();
@@ -69,14 +69,18 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
   NodeCallbacks cb;
   Daemon* self = d.get();
   cb.send = [self](const CanFrame& f) { self->Send(f); };
-  cb.on_nmt = [self](protocol::canopen::NmtState,
+  cb.on_nmt = [self](protocol::canopen::NmtState from,
                      protocol::canopen::NmtState to,
-                     protocol::canopen::NmtReset) {
+                     protocol::canopen::NmtReset reset) {
     Log(LogLevel::kInfo, "NMT state {}", StateName(to));
+    if (self->drive_)
+      self->drive_->OnNmt(from, to, reset);
     self->RefreshFilters();
   };
-  cb.on_heartbeat = [](const protocol::canopen::HeartbeatEvent& ev) {
+  cb.on_heartbeat = [self](const protocol::canopen::HeartbeatEvent& ev) {
     Log(LogLevel::kWarning, "heartbeat consumer event for node {}", static_cast<int>(ev.node_id));
+    if (self->drive_)
+      self->drive_->OnHeartbeat(ev);
   };
   if (!config.store_path.empty()) {
     const std::string path = config.store_path;
@@ -105,6 +109,19 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
     return Unexpected(StartError{kExitFailure, "object dictionary could not be built"});
   }
   d->node_ = std::move(node).value();
+
+  if (config.backend == "sim") {
+    // The simulated axis runs in-process in real time: the loop's deadline drives AdvanceTo.
+    d->sim_ = std::make_unique<SimAxisBackend>(SimAxisBackend::Params{}, Clock::now());
+    DriveConfig dc;
+    dc.read_only_objects = config.read_only_objects;
+    auto drive = Drive::Create(dc, *d->sim_);
+    if (!drive) {
+      return Unexpected(
+          StartError{kExitFailure, "drive: " + std::string(lm629::Describe(drive.error()))});
+    }
+    d->drive_ = std::move(drive).value();
+  }
 
   if (!config.store_path.empty()) {
     auto blob = ReadWholeFile(config.store_path);
@@ -154,11 +171,15 @@ Result<void, SysError> Daemon::AttachBus(std::unique_ptr<SocketCanBus> bus) {
 }
 
 int Daemon::Run() {
-  node_->Start(Clock::now());
+  const auto start = Clock::now();
+  node_->Start(start);
+  if (drive_)
+    drive_->Attach(*node_, start);
   Log(LogLevel::kNotice,
-      "node {} up on {} (communication only)",
+      "node {} up on {} (backend {})",
       static_cast<int>(config_.node_id),
-      config_.can_interface);
+      config_.can_interface,
+      drive_ ? config_.backend : std::string("none: communication only"));
   sd_notify(0, "READY=1\nSTATUS=CANopen node running");
   if (watchdog_period_.count() > 0)
     watchdog_at_ = Clock::now();
@@ -230,7 +251,9 @@ void Daemon::OnCanEvents(uint32_t events) {
       break;
     if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) {
       ++stats_.frames_in;
-      node_->OnFrame(f->frame, Clock::now());
+      const auto now = Clock::now();
+      node_->OnFrame(f->frame, now);
+      RunDrive(now);  // a controlword written by this frame acts before the next one
     } else if (auto* e = std::get_if<CanErrorReport>(&*ev.value())) {
       ++stats_.bus_errors;
       Log(LogLevel::kWarning, "CAN error on {}: {}", config_.can_interface, e->Describe());
@@ -299,12 +322,24 @@ void Daemon::OnDeadline() {
     sd_notify(0, "WATCHDOG=1");
     watchdog_at_ = now + watchdog_period_;
   }
+  RunDrive(now);
   node_->Tick(now);
   ArmDeadline();
 }
 
+void Daemon::RunDrive(EventLoop::TimePoint now) {
+  if (sim_)
+    sim_->AdvanceTo(now);
+  if (drive_)
+    drive_->Tick(now);
+}
+
 void Daemon::ArmDeadline() {
   EventLoop::TimePoint next = node_->NextDeadline();
+  if (drive_)
+    next = std::min(next, drive_->NextDeadline());
+  if (sim_)
+    next = std::min(next, sim_->NextDeadline());
   if (reopen_at_)
     next = std::min(next, *reopen_at_);
   if (watchdog_at_)

@@ -10,6 +10,8 @@
 #include <string>
 
 #include "gateway/config.h"
+#include "gateway/drive/drive.h"
+#include "gateway/drive/sim_axis_backend.h"
 #include "gateway/event_loop.h"
 #include "gateway/socketcan_bus.h"
 #include "protocol/canopen/node.h"
@@ -57,11 +59,14 @@ class Daemon {
   void TryReopenBus();
   Result<void, SysError> AttachBus(std::unique_ptr<SocketCanBus> bus);
   void UpdateTxInterest();
+  void RunDrive(EventLoop::TimePoint now);  // backend "sim": axis + drive up to `now`
 
   GatewayConfig config_;
   std::unique_ptr<EventLoop> loop_;
   std::unique_ptr<SocketCanBus> bus_;
   std::unique_ptr<protocol::canopen::Node> node_;
+  std::unique_ptr<SimAxisBackend> sim_;  // backend "sim" only
+  std::unique_ptr<Drive> drive_;         // any motion backend
   std::vector<CanFilter> filters_;
   bool tx_interest_ = false;
   std::optional<EventLoop::TimePoint> reopen_at_;

@@ -1,5 +1,6 @@
 #include "gateway/od_export.h"
 
+#include "gateway/drive/drive.h"
 #include "protocol/canopen/eds.h"
 #include "protocol/canopen/od_markdown.h"
 
@@ -25,7 +26,13 @@ Result<std::unique_ptr<Node>, protocol::canopen::OdBuildProblem> CreateGatewayNo
   protocol::canopen::NodeConfig nc;
   nc.node_id = config.node_id;
   nc.heartbeat_ms = config.heartbeat_ms;
-  return Node::Create(std::move(nc), std::move(callbacks));
+  // The CiA 402 drive's rows and its EPOS-like default PDOs (docs/cia402.md). They are part of
+  // the node whatever the backend: with backend "none" no Drive is attached and the statusword
+  // stays 0x0000 (Not Ready To Switch On), which is the truth.
+  nc.rpdo = Drive::DefaultRpdos();
+  nc.tpdo = Drive::DefaultTpdos();
+  const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
+  return Node::Create(std::move(nc), std::move(callbacks), parts);
 }
 
 std::string ExportEds(const GatewayConfig& config) {

@@ -1,0 +1,104 @@
+// The axis seam (DESIGN.md "Never block the CAN side on the serial line"): the CiA 402 drive
+// talks to its LM629 only through this asynchronous interface. It submits whole LM629
+// operations (lm629::BusBatch from lm629/operations.h) and is told later, by a completion
+// callback, what the chip answered; between completions it reads the latest telemetry,
+// which always carries the time it was sampled, so a stale value is never served as fresh.
+//
+// Implementations: SimAxisBackend (gateway/drive/sim_axis_backend.h: sim::SimAxis
+// in-process, stepped by the caller's time) and, later, a backend over the serial link
+// client. No I/O and no clocks here: time comes in as arguments (STYLE.md rule 3).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <span>
+#include <utility>
+
+#include "lm629/bus_ops.h"
+#include "lm629/commands.h"
+#include "lm629/error.h"
+#include "protocol/canopen/time.h"
+#include "protocol/result.h"
+
+namespace tvs::gateway {
+
+using protocol::canopen::Duration;
+using protocol::canopen::TimePoint;
+
+/// One consistent snapshot of the chip, read in one batch (RDSTAT, RDSIGS, RDRP, RDDP, RDDV).
+struct AxisTelemetry {
+  TimePoint sampled_at{};               // when the chip was read (backend's time line)
+  int32_t real_position_counts = 0;     // RDRP
+  int32_t desired_position_counts = 0;  // RDDP
+  int32_t desired_velocity_word = 0;    // RDDV, signed 16.16 counts/sample
+  uint8_t status = 0;                   // RDSTAT raw byte
+  uint16_t signals = 0;                 // RDSIGS raw word
+  uint32_t sequence = 0;                // increments with every new snapshot
+  friend bool operator==(const AxisTelemetry&, const AxisTelemetry&) = default;
+};
+
+/// Things that happen to the axis on their own (not as a completion).
+enum class AxisEventKind : uint8_t {
+  kChipReset,     // the chip lost its state (power cycle / RST pin): everything must be
+                  // reloaded, the motor is off, the position counter restarted at 0
+  kLinkLost,      // the backend cannot reach the chip any more (submits fail kLinkError)
+  kLinkRestored,  // it can again
+};
+
+/// Link statistics, for the drive's diagnostic objects.
+struct AxisLinkStats {
+  uint32_t batches_ok = 0;
+  uint32_t batches_failed = 0;
+  uint32_t telemetry_snapshots = 0;
+};
+
+class AxisBackend {
+ public:
+  using Completion = std::function<void(Result<lm629::BusReply, lm629::Lm629Error>)>;
+  using EventHandler = std::function<void(AxisEventKind kind, TimePoint at)>;
+
+  virtual ~AxisBackend() = default;
+
+  /// Queues `batch` for the chip; `done` runs later (never inside Submit), in submission
+  /// order, with the bytes the batch read or the error that stopped it:
+  ///   kBusyTimeout / kResetFailed  the chip did not become ready,
+  ///   kLinkError                   the backend could not reach the chip.
+  void Submit(const lm629::BusBatch& batch, Completion done) { DoSubmit(batch, std::move(done)); }
+  /// The newest snapshot, or nullopt if none was ever read. Check its age (TelemetryAge).
+  std::optional<AxisTelemetry> telemetry() const { return DoTelemetry(); }
+  /// How old the newest snapshot is at `now`; Duration::max() if there is none.
+  Duration TelemetryAge(TimePoint now) const {
+    const std::optional<AxisTelemetry> t = DoTelemetry();
+    if (!t.has_value())
+      return Duration::max();
+    return now > t->sampled_at ? now - t->sampled_at : Duration::zero();
+  }
+  /// Batches submitted whose completion has not run yet.
+  size_t pending() const { return DoPending(); }
+  AxisLinkStats link_stats() const { return DoLinkStats(); }
+  /// Replaces the event handler (empty = none).
+  void set_event_handler(EventHandler handler) { event_handler_ = std::move(handler); }
+
+ protected:
+  void Emit(AxisEventKind kind, TimePoint at) {
+    if (event_handler_)
+      event_handler_(kind, at);
+  }
+
+ private:
+  virtual void DoSubmit(const lm629::BusBatch& batch, Completion done) = 0;
+  virtual std::optional<AxisTelemetry> DoTelemetry() const = 0;
+  virtual size_t DoPending() const = 0;
+  virtual AxisLinkStats DoLinkStats() const = 0;
+
+  EventHandler event_handler_;
+};
+
+/// The telemetry batch every backend reads: RDSTAT, RDSIGS, RDRP, RDDP, RDDV (30 ops).
+lm629::BusBatch MakeTelemetryBatch();
+/// Decodes the reply of MakeTelemetryBatch() (sampled_at and sequence are left 0).
+/// @returns kProtocolError for a reply of the wrong length.
+Result<AxisTelemetry, lm629::Lm629Error> DecodeTelemetryReply(std::span<const uint8_t> reply);
+
+}  // namespace tvs::gateway

@@ -1,0 +1,1371 @@
+#include "gateway/drive/drive.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <utility>
+
+#include "protocol/canopen/emcy.h"
+
+namespace tvs::gateway {
+
+namespace {
+
+using protocol::canopen::OdAccess;
+using protocol::canopen::OdBytes;
+using protocol::canopen::OdDataType;
+using protocol::canopen::OdEntry;
+using protocol::canopen::OdHighestSubIndex;
+using protocol::canopen::OdObjectType;
+using protocol::canopen::SdoAbort;
+
+constexpr double kI32Min = -2147483648.0;
+constexpr double kI32Max = 2147483647.0;
+/// 0x6065 = FFFFFFFFh switches the following-error check off (CiA 402): LPES then gets
+/// its largest threshold, 7FFFh, the chip's own limit.
+constexpr uint32_t kFollowingErrorOff = 0xFFFFFFFFu;
+/// 0x6502: bit 0 profile position, bit 2 profile velocity, bit 5 homing (reference §2.5).
+constexpr uint32_t kSupportedModes = 0x00000025;
+constexpr int8_t kModeProfilePosition = 1;
+constexpr int8_t kModeProfileVelocity = 3;
+constexpr int8_t kModeHoming = 6;
+
+constexpr OdEntry Var(uint16_t index,
+                      std::string_view name,
+                      OdDataType type,
+                      OdAccess access,
+                      bool pdo,
+                      double def,
+                      std::optional<double> lo = std::nullopt,
+                      std::optional<double> hi = std::nullopt) {
+  return OdEntry{.index = index,
+                 .sub = 0,
+                 .name = name,
+                 .type = type,
+                 .access = access,
+                 .pdo_mappable = pdo,
+                 .default_value = def,
+                 .low_limit = lo,
+                 .high_limit = hi};
+}
+
+constexpr OdEntry Sub(uint16_t index,
+                      uint8_t sub,
+                      std::string_view name,
+                      OdDataType type,
+                      OdAccess access,
+                      double def,
+                      std::optional<double> lo = std::nullopt,
+                      std::optional<double> hi = std::nullopt) {
+  return OdEntry{.index = index,
+                 .sub = sub,
+                 .name = name,
+                 .object_type = OdObjectType::kRecord,
+                 .type = type,
+                 .access = access,
+                 .default_value = def,
+                 .low_limit = lo,
+                 .high_limit = hi};
+}
+
+using T = OdDataType;
+using A = OdAccess;
+
+// Defaults: EPOS-like where reference/canopen.md gives one, else chosen and listed in
+// docs/cia402.md. Gains: the simulator's tuned set (sim/experiment.h: kp 1000, ki 50,
+// kd 1000, il 2000, ds 0).
+constexpr OdEntry kDriveEntries[] = {
+    Var(kObjIntegrationLimit,
+        "LM629 integration limit",
+        T::kUnsigned16,
+        A::kRw,
+        false,
+        2000,
+        0,
+        0x7FFF),
+    Var(kObjDerivativeSampling,
+        "LM629 derivative sampling interval",
+        T::kUnsigned8,
+        A::kRw,
+        false,
+        0),
+    Var(kObjRawStatus, "LM629 status byte", T::kUnsigned8, A::kRo, true, 0),
+    Var(kObjRawSignals, "LM629 signals register", T::kUnsigned16, A::kRo, true, 0),
+    Var(kObjTelemetryAge, "LM629 telemetry age", T::kUnsigned16, A::kRo, true, 0xFFFF),
+    OdHighestSubIndex(kObjLinkStatistics, OdObjectType::kRecord, "LM629 link statistics", 3),
+    Sub(kObjLinkStatistics, 1, "Batches completed", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 2, "Batches failed", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 3, "Telemetry snapshots", T::kUnsigned32, A::kRo, 0),
+    Var(0x6007, "Abort connection option code", T::kInteger16, A::kRw, false, 1, 0, 3),
+    Var(0x603F, "Error code", T::kUnsigned16, A::kRo, true, 0),
+    Var(0x6040, "Controlword", T::kUnsigned16, A::kRw, true, 0),
+    Var(0x6041, "Statusword", T::kUnsigned16, A::kRo, true, 0),
+    Var(0x605A, "Quick stop option code", T::kInteger16, A::kRw, false, 2, 0, 8),
+    Var(0x605B, "Shutdown option code", T::kInteger16, A::kRw, false, 0, 0, 1),
+    Var(0x605C, "Disable operation option code", T::kInteger16, A::kRw, false, 1, 0, 1),
+    Var(0x605D, "Halt option code", T::kInteger16, A::kRw, false, 1, 1, 4),
+    Var(0x605E, "Fault reaction option code", T::kInteger16, A::kRw, false, 2, 0, 4),
+    Var(0x6060, "Modes of operation", T::kInteger8, A::kRw, true, 1),
+    Var(0x6061, "Modes of operation display", T::kInteger8, A::kRo, true, 1),
+    Var(0x6062, "Position demand value", T::kInteger32, A::kRo, true, 0),
+    Var(0x6063, "Position actual internal value", T::kInteger32, A::kRo, true, 0),
+    Var(0x6064, "Position actual value", T::kInteger32, A::kRo, true, 0),
+    Var(0x6065, "Following error window", T::kUnsigned32, A::kRw, false, 2000),
+    Var(0x6066, "Following error time out", T::kUnsigned16, A::kRw, false, 0),
+    Var(0x6067, "Position window", T::kUnsigned32, A::kRw, false, 4),
+    Var(0x6068, "Position window time", T::kUnsigned16, A::kRw, false, 10),
+    Var(0x6069, "Velocity sensor actual value", T::kInteger32, A::kRo, true, 0),
+    Var(0x606B, "Velocity demand value", T::kInteger32, A::kRo, true, 0),
+    Var(0x606C, "Velocity actual value", T::kInteger32, A::kRo, true, 0),
+    Var(0x606D, "Velocity window", T::kUnsigned16, A::kRw, false, 20),
+    Var(0x606E, "Velocity window time", T::kUnsigned16, A::kRw, false, 10),
+    Var(0x607A, "Target position", T::kInteger32, A::kRw, true, 0),
+    Var(0x607C, "Home offset", T::kInteger32, A::kRw, false, 0),
+    OdHighestSubIndex(0x607D, OdObjectType::kArray, "Software position limit", 2),
+    OdEntry{.index = 0x607D,
+            .sub = 1,
+            .name = "Min position limit",
+            .object_type = OdObjectType::kArray,
+            .type = T::kInteger32,
+            .access = A::kRw,
+            .default_value = kI32Min},
+    OdEntry{.index = 0x607D,
+            .sub = 2,
+            .name = "Max position limit",
+            .object_type = OdObjectType::kArray,
+            .type = T::kInteger32,
+            .access = A::kRw,
+            .default_value = kI32Max},
+    Var(0x607F, "Max profile velocity", T::kUnsigned32, A::kRw, false, 12000),
+    Var(0x6081, "Profile velocity", T::kUnsigned32, A::kRw, true, 1000),
+    Var(0x6083, "Profile acceleration", T::kUnsigned32, A::kRw, true, 10000),
+    Var(0x6084, "Profile deceleration", T::kUnsigned32, A::kRw, true, 10000),
+    Var(0x6085, "Quick stop deceleration", T::kUnsigned32, A::kRw, false, 20000),
+    Var(0x6086, "Motion profile type", T::kInteger16, A::kRw, false, 0, 0, 0),
+    OdHighestSubIndex(0x608F, OdObjectType::kArray, "Position encoder resolution", 2),
+    OdEntry{.index = 0x608F,
+            .sub = 1,
+            .name = "Encoder increments",
+            .object_type = OdObjectType::kArray,
+            .type = T::kUnsigned32,
+            .access = A::kRo,
+            .default_value = lm629::kTvsCountsPerRev},
+    OdEntry{.index = 0x608F,
+            .sub = 2,
+            .name = "Motor revolutions",
+            .object_type = OdObjectType::kArray,
+            .type = T::kUnsigned32,
+            .access = A::kRo,
+            .default_value = 1},
+    Var(0x6098, "Homing method", T::kInteger8, A::kRw, false, 37),
+    OdHighestSubIndex(0x6099, OdObjectType::kArray, "Homing speeds", 2),
+    OdEntry{.index = 0x6099,
+            .sub = 1,
+            .name = "Speed for switch search",
+            .object_type = OdObjectType::kArray,
+            .type = T::kUnsigned32,
+            .access = A::kRw,
+            .default_value = 100},
+    OdEntry{.index = 0x6099,
+            .sub = 2,
+            .name = "Speed for zero search",
+            .object_type = OdObjectType::kArray,
+            .type = T::kUnsigned32,
+            .access = A::kRw,
+            .default_value = 10},
+    Var(0x609A, "Homing acceleration", T::kUnsigned32, A::kRw, false, 1000),
+    OdHighestSubIndex(0x60FB, OdObjectType::kRecord, "Position control parameter set", 5),
+    Sub(0x60FB, 1, "P gain", T::kInteger16, A::kRw, 1000, 0, 0x7FFF),
+    Sub(0x60FB, 2, "I gain", T::kInteger16, A::kRw, 50, 0, 0x7FFF),
+    Sub(0x60FB, 3, "D gain", T::kInteger16, A::kRw, 1000, 0, 0x7FFF),
+    Sub(0x60FB, 4, "Velocity feed forward factor", T::kInteger16, A::kRw, 0, 0, 0),
+    Sub(0x60FB, 5, "Acceleration feed forward factor", T::kInteger16, A::kRw, 0, 0, 0),
+    Var(0x60FF, "Target velocity", T::kInteger32, A::kRw, true, 0),
+    Var(0x6502, "Supported drive modes", T::kUnsigned32, A::kConst, false, kSupportedModes),
+};
+static_assert(protocol::canopen::IsSortedByIndexAndSub(kDriveEntries));
+
+// A velocity/acceleration the chip cannot take: too high unless the value is small enough
+// that it must have rounded to zero.
+SdoAbort RangeAbort(double value, double small) {
+  return value < small ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh;
+}
+
+template <typename V>
+V Decode(std::span<const uint8_t> b) {
+  uint32_t raw = 0;
+  for (size_t i = 0; i < sizeof(V) && i < b.size(); ++i)
+    raw |= static_cast<uint32_t>(b[i]) << (8 * i);
+  return static_cast<V>(raw);
+}
+
+Result<void, lm629::Lm629Error> CheckStart(const Result<lm629::BusReply, lm629::Lm629Error>& r) {
+  if (!r.has_value())
+    return Unexpected(r.error());
+  return lm629::CheckStartReply(r->bytes());
+}
+
+// RSTI for the flags a new trajectory makes meaningless: command error, trajectory
+// complete, breakpoint (position error and index stay for the fault logic).
+lm629::BusBatch ClearMotionFlagsBatch() {
+  lm629::InterruptSet s;
+  s.command_error = true;
+  s.trajectory_complete = true;
+  s.breakpoint_reached = true;
+  return lm629::MakeResetInterruptsBatch(s);
+}
+
+}  // namespace
+
+SdoAbort ToSdoAbort(lm629::Lm629Error e) {
+  switch (e) {
+    case lm629::Lm629Error::kOutOfRange:
+      return SdoAbort::kValueTooHigh;
+    case lm629::Lm629Error::kCommandError:
+      return SdoAbort::kDeviceState;
+    case lm629::Lm629Error::kInvalidArgument:
+      return SdoAbort::kInvalidValue;
+    case lm629::Lm629Error::kBusyTimeout:
+    case lm629::Lm629Error::kResetFailed:
+    case lm629::Lm629Error::kLinkError:
+    case lm629::Lm629Error::kNotInitialized:
+    case lm629::Lm629Error::kProtocolError:
+      return SdoAbort::kHardware;
+  }
+  return SdoAbort::kHardware;
+}
+
+std::span<const OdEntry> Drive::OdEntries() { return kDriveEntries; }
+
+namespace {
+protocol::canopen::PdoDefault EventPdo(std::vector<uint32_t> mapping) {
+  protocol::canopen::PdoDefault p;
+  p.valid = true;
+  p.transmission_type = 255;
+  p.mapping = std::move(mapping);
+  return p;
+}
+constexpr uint32_t kMapControlword = 0x60400010;
+constexpr uint32_t kMapStatusword = 0x60410010;
+constexpr uint32_t kMapTargetPosition = 0x607A0020;
+constexpr uint32_t kMapPositionActual = 0x60640020;
+}  // namespace
+
+std::vector<protocol::canopen::PdoDefault> Drive::DefaultRpdos() {
+  return {EventPdo({kMapControlword}), EventPdo({kMapControlword, kMapTargetPosition})};
+}
+
+std::vector<protocol::canopen::PdoDefault> Drive::DefaultTpdos() {
+  return {EventPdo({kMapStatusword}), EventPdo({kMapStatusword, kMapPositionActual})};
+}
+
+Result<std::unique_ptr<Drive>, lm629::Lm629Error> Drive::Create(const DriveConfig& config,
+                                                                AxisBackend& axis) {
+  GW_TRY_ASSIGN(lm629::UnitConverter units,
+                lm629::UnitConverter::Create(config.chip_clock_hz, config.counts_per_rev));
+  return std::unique_ptr<Drive>(new Drive(config, axis, units));
+}
+
+Drive::Drive(const DriveConfig& config, AxisBackend& axis, lm629::UnitConverter units)
+    : config_(config), axis_(axis), units_(units) {
+  locked_.insert(config.read_only_objects.begin(), config.read_only_objects.end());
+}
+
+Drive::~Drive() { axis_.set_event_handler({}); }
+
+protocol::canopen::ObjectDictionary& Drive::od() { return node_->od(); }
+
+template <typename V>
+V Drive::Get(uint16_t index, uint8_t sub) const {
+  return node_->od().Get<V>(index, sub);
+}
+
+bool Drive::Locked(uint16_t index) const { return locked_.count(index) != 0; }
+
+void Drive::HookWrite(uint16_t index, uint8_t sub, protocol::canopen::OdWriteHook hook) {
+  od().SetWriteHook(index,
+                    sub,
+                    [this, index, hook = std::move(hook)](
+                        const OdEntry& e, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+                      if (Locked(index))
+                        return Unexpected(SdoAbort::kReadOnly);
+                      if (hook)
+                        return hook(e, v);
+                      return {};
+                    });
+}
+
+void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
+  node_ = &node;
+  now_ = now;
+  mode_ = Get<int8_t>(0x6060);
+  od().Set<int8_t>(0x6061, 0, mode_);
+  InstallHooks();
+  axis_.set_event_handler([this](AxisEventKind kind, TimePoint at) {
+    now_ = std::max(now_, at);
+    switch (kind) {
+      case AxisEventKind::kChipReset:
+        chip_initialized_ = false;
+        loaded_acceleration_word_.reset();
+        ResetModeState();
+        RaiseFault(kFaultChipReset, protocol::canopen::kErrGeneric);
+        StartInit();
+        break;
+      case AxisEventKind::kLinkLost:
+        if (chip_initialized_)
+          RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
+        break;
+      case AxisEventKind::kLinkRestored:
+        break;
+    }
+  });
+  StartInit();
+  UpdateStatusword();
+}
+
+// ---------------------------------------------------------------------------------------
+// Object hooks.
+// ---------------------------------------------------------------------------------------
+
+void Drive::InstallHooks() {
+  // Every writable drive row gets the lock check, plus its own behaviour where it has one.
+  for (const OdEntry& e : kDriveEntries) {
+    if (protocol::canopen::IsWritable(e.access))
+      HookWrite(e.index, e.sub, {});
+  }
+  auto safety = [this](protocol::canopen::OdWriteHook then) {
+    return [this, then = std::move(then)](const OdEntry& e,
+                                          std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+      // Motion-safety parameters change only while the axis cannot move under them.
+      if (sm_.state() == PowerState::kOperationEnabled)
+        return Unexpected(SdoAbort::kDeviceState);
+      if (then)
+        return then(e, v);
+      return {};
+    };
+  };
+
+  HookWrite(
+      0x6040, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        // Processed in Tick(): an RPDO mapping 0x6040 before 0x607A must see the new
+        // target with the new-set-point edge (the whole PDO is written first).
+        pending_controlwords_.push_back(Decode<uint16_t>(v));
+        return {};
+      });
+  HookWrite(
+      0x6060, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        const int8_t m = Decode<int8_t>(v);
+        if (m != kModeProfilePosition && m != kModeProfileVelocity && m != kModeHoming)
+          return Unexpected(SdoAbort::kInvalidValue);
+        if (m != mode_) {
+          if (sm_.state() == PowerState::kOperationEnabled && Moving())
+            StartStop(StopPurpose::kModeChange, false, false);
+          const bool halted = halted_;  // Halt is the controlword's, not the mode's
+          ResetModeState();
+          halted_ = halted;
+          mode_ = m;
+          // 0x6061 follows at once (python canopen polls it for 0.5 s).
+          od().Set<int8_t>(0x6061, 0, m);
+          if (m == kModeProfileVelocity)
+            velocity_dirty_ = true;
+        }
+        UpdateStatusword();
+        return {};
+      });
+  HookWrite(0x6065,
+            0,
+            safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+              const uint32_t w = Decode<uint32_t>(v);
+              if (w != kFollowingErrorOff && w > lm629::kMaxPositionErrorThreshold)
+                return Unexpected(SdoAbort::kValueTooHigh);  // LPES holds 0..7FFFh
+              threshold_dirty_ = true;
+              return {};
+            }));
+  // Safety parameters that only mark the chip's copy dirty (sent from Tick).
+  auto filter_param =
+      safety([this](const OdEntry&, std::span<const uint8_t>) -> Result<void, SdoAbort> {
+        filter_dirty_ = true;
+        return {};
+      });
+  for (uint8_t s = 1; s <= 5; ++s)
+    HookWrite(0x60FB, s, filter_param);
+  HookWrite(kObjIntegrationLimit, 0, filter_param);
+  HookWrite(kObjDerivativeSampling, 0, filter_param);
+  HookWrite(0x6066, 0, safety({}));
+  HookWrite(0x607D,
+            1,
+            safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+              if (Decode<int32_t>(v) > Get<int32_t>(0x607D, 2))
+                return Unexpected(SdoAbort::kMaxLessThanMin);
+              return {};
+            }));
+  HookWrite(0x607D,
+            2,
+            safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+              if (Decode<int32_t>(v) < Get<int32_t>(0x607D, 1))
+                return Unexpected(SdoAbort::kMaxLessThanMin);
+              return {};
+            }));
+  HookWrite(
+      0x607F, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        const uint32_t rpm = Decode<uint32_t>(v);
+        if (!units_.VelocityWordFromRpm(rpm).has_value())
+          return Unexpected(SdoAbort::kValueTooHigh);
+        return {};
+      });
+  auto velocity = [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+    const uint32_t rpm = Decode<uint32_t>(v);
+    if (rpm == 0)
+      return Unexpected(SdoAbort::kValueTooLow);  // a move at 0 rpm never ends
+    if (rpm > Get<uint32_t>(0x607F) || !units_.VelocityWordFromRpm(rpm).has_value())
+      return Unexpected(SdoAbort::kValueTooHigh);
+    return {};
+  };
+  HookWrite(0x6081, 0, velocity);
+  HookWrite(0x6099, 1, velocity);
+  HookWrite(0x6099, 2, velocity);
+  auto acceleration = [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+    const uint32_t rpm_s = Decode<uint32_t>(v);
+    // 1 rpm/s is 0.29 of the chip's 16.16 step at 8 MHz / 4096 counts: it rounds to 0.
+    if (rpm_s == 0 || !units_.AccelerationWordFromRpmPerS(rpm_s).has_value())
+      return Unexpected(RangeAbort(rpm_s, 100.0));
+    return {};
+  };
+  HookWrite(0x6083, 0, acceleration);
+  HookWrite(0x6084, 0, acceleration);
+  HookWrite(0x6085, 0, acceleration);
+  HookWrite(0x609A, 0, acceleration);
+  HookWrite(
+      0x607A, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        const int64_t counts = int64_t{Decode<int32_t>(v)} - home_offset_applied_;
+        if (!units_.PositionFromIncrements(counts).has_value())
+          return Unexpected(counts < 0 ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh);
+        return {};
+      });
+  HookWrite(
+      0x60FF, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        const int32_t rpm = Decode<int32_t>(v);
+        const int64_t magnitude = std::llabs(int64_t{rpm});
+        if (magnitude > Get<uint32_t>(0x607F) ||
+            !units_.VelocityCommandFromRpm(static_cast<double>(rpm)).has_value())
+          return Unexpected(rpm < 0 ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh);
+        // PVM applies a new target at once (reference §2.6) from the next Tick.
+        velocity_dirty_ = true;
+        return {};
+      });
+  HookWrite(0x6098, 0, [](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+    const int8_t method = Decode<int8_t>(v);
+    if (method != 33 && method != 34 && method != 35 && method != 37)
+      return Unexpected(SdoAbort::kInvalidValue);  // index pulse or current position
+    return {};
+  });
+
+  // Objects served from telemetry refuse to answer from a stale snapshot.
+  auto fresh = [this](const OdEntry&, OdBytes&) -> Result<void, SdoAbort> {
+    if (!TelemetryFresh())
+      return Unexpected(SdoAbort::kHardware);
+    return {};
+  };
+  for (uint16_t index : {uint16_t{0x6062},
+                         uint16_t{0x6063},
+                         uint16_t{0x6064},
+                         uint16_t{0x6069},
+                         uint16_t{0x606B},
+                         uint16_t{0x606C},
+                         kObjRawStatus,
+                         kObjRawSignals}) {
+    od().SetReadHook(index, 0, fresh);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Chip operations.
+// ---------------------------------------------------------------------------------------
+
+void Drive::Submit(const lm629::BusBatch& batch, AxisBackend::Completion done) {
+  axis_.Submit(batch, std::move(done));
+}
+
+lm629::FilterParams Drive::Filter() const {
+  lm629::FilterParams f;
+  f.derivative_sampling = Get<uint8_t>(kObjDerivativeSampling);
+  f.kp = static_cast<uint16_t>(Get<int16_t>(0x60FB, 1));
+  f.ki = static_cast<uint16_t>(Get<int16_t>(0x60FB, 2));
+  f.kd = static_cast<uint16_t>(Get<int16_t>(0x60FB, 3));
+  f.il = Get<uint16_t>(kObjIntegrationLimit);
+  return f;
+}
+
+void Drive::StartInit() {
+  init_in_flight_ = true;
+  auto ok = std::make_shared<bool>(true);
+  Submit(lm629::MakeResetBatch(), [ok](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    *ok = *ok && r.has_value() && lm629::CheckResetReply(r->bytes()).has_value();
+  });
+  Submit(lm629::MakeMaskInterruptsBatch(lm629::InterruptSet::None()),
+         [ok](Result<lm629::BusReply, lm629::Lm629Error> r) { *ok = *ok && r.has_value(); });
+  const uint32_t window = Get<uint32_t>(0x6065);
+  const uint16_t threshold = window == kFollowingErrorOff ? lm629::kMaxPositionErrorThreshold
+                                                          : static_cast<uint16_t>(window);
+  auto lpes = lm629::MakePositionErrorBatch(threshold, lm629::OnPositionError::kStopMotor);
+  auto filter = lm629::MakeLoadAndUpdateFilterBatch(Filter());
+  if (!lpes.has_value() || !filter.has_value()) {
+    *ok = false;
+  } else {
+    Submit(*lpes,
+           [ok](Result<lm629::BusReply, lm629::Lm629Error> r) { *ok = *ok && r.has_value(); });
+    Submit(*filter,
+           [ok](Result<lm629::BusReply, lm629::Lm629Error> r) { *ok = *ok && r.has_value(); });
+  }
+  Submit(ClearMotionFlagsBatch(), [this, ok](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    OnInitDone(*ok && r.has_value());
+  });
+  filter_dirty_ = threshold_dirty_ = false;
+}
+
+void Drive::OnInitDone(bool ok) {
+  init_in_flight_ = false;
+  if (!ok) {
+    init_retry_at_ = now_ + config_.init_retry;
+    return;
+  }
+  chip_initialized_ = true;
+  init_done_at_ = now_;
+  last_telemetry_.reset();
+  velocity_history_.clear();
+  const std::optional<AxisTelemetry> t = axis_.telemetry();
+  flags_epoch_sequence_ = t ? t->sequence : 0;
+  if (sm_.state() == PowerState::kNotReadyToSwitchOn)
+    (void)sm_.Start();  // transitions 0, 1
+  UpdateStatusword();
+}
+
+void Drive::SubmitFilter() {
+  auto b = lm629::MakeLoadAndUpdateFilterBatch(Filter());
+  if (b.has_value())
+    Submit(*b, [](Result<lm629::BusReply, lm629::Lm629Error>) {});
+}
+
+void Drive::SubmitPositionErrorThreshold() {
+  const uint32_t window = Get<uint32_t>(0x6065);
+  const uint16_t threshold = window == kFollowingErrorOff ? lm629::kMaxPositionErrorThreshold
+                                                          : static_cast<uint16_t>(window);
+  auto b = lm629::MakePositionErrorBatch(threshold, lm629::OnPositionError::kStopMotor);
+  if (b.has_value())
+    Submit(*b, [](Result<lm629::BusReply, lm629::Lm629Error>) {});
+}
+
+// Servo on, holding the present position: LTRJ "stop abruptly" + STT (target := the
+// trajectory's present position; STT turns the output on, sim/lm629_chip.cpp).
+void Drive::SubmitEnable() {
+  lm629::TrajectoryParams p;
+  p.stop = lm629::StopMode::kAbruptly;
+  auto start = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(start.has_value());
+  lm629::BusBatch b = ClearMotionFlagsBatch();
+  b.Append(*start);
+  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    const auto ok = CheckStart(r);
+    if (!ok.has_value())
+      RaiseFault(ok.error() == lm629::Lm629Error::kCommandError ? kFaultCommandError
+                                                                : kFaultLinkOrTelemetry,
+                 ok.error() == lm629::Lm629Error::kCommandError
+                     ? protocol::canopen::kErrManufacturer
+                     : protocol::canopen::kErrCommunication);
+  });
+}
+
+void Drive::SubmitMotorOff(std::function<void()> then) {
+  lm629::TrajectoryParams p;
+  p.stop = lm629::StopMode::kMotorOff;
+  auto b = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(b.has_value());
+  velocity_running_ = false;
+  running_velocity_rpm_.reset();
+  Submit(*b, [then = std::move(then)](Result<lm629::BusReply, lm629::Lm629Error>) {
+    if (then)
+      then();
+  });
+}
+
+void Drive::SubmitClearFlags(std::function<void()> then) {
+  clearing_flags_ = true;
+  Submit(lm629::MakeResetInterruptsBatch(lm629::InterruptSet::All()),
+         [this, then = std::move(then)](Result<lm629::BusReply, lm629::Lm629Error>) {
+           clearing_flags_ = false;
+           const std::optional<AxisTelemetry> t = axis_.telemetry();
+           flags_epoch_sequence_ = t ? t->sequence : 0;
+           if (then)
+             then();
+         });
+}
+
+// The LM629 has ONE acceleration register, used for speeding up and slowing down alike.
+// Choice (docs/cia402.md): a move uses min(0x6083, 0x6084), so neither ramp is steeper than
+// the master asked for.
+Result<uint32_t, SdoAbort> Drive::AccelerationWord() const {
+  const uint32_t rpm_s = std::min(Get<uint32_t>(0x6083), Get<uint32_t>(0x6084));
+  auto w = units_.AccelerationWordFromRpmPerS(rpm_s);
+  if (!w.has_value())
+    return Unexpected(ToSdoAbort(w.error()));
+  return *w;
+}
+
+void Drive::StartStop(StopPurpose purpose, bool abrupt, bool motor_off_after) {
+  StopJob job;
+  job.purpose = purpose;
+  job.motor_off_after = motor_off_after;
+  stop_ = job;
+  velocity_running_ = false;
+  running_velocity_rpm_.reset();
+  lm629::TrajectoryParams p;
+  p.stop = abrupt ? lm629::StopMode::kAbruptly : lm629::StopMode::kSmoothly;
+  auto b = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(b.has_value());
+  Submit(*b, [this, purpose](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    if (!stop_.has_value() || stop_->purpose != purpose)
+      return;  // superseded
+    const std::optional<AxisTelemetry> t = axis_.telemetry();
+    stop_->acked = true;
+    stop_->after_sequence = t ? t->sequence : 0;
+    if (!r.has_value())
+      FinishStop();  // nothing more can be done over a dead link
+  });
+}
+
+// Standstill = the trajectory generator's desired velocity is 0 in a snapshot read after
+// the stop command completed (or the motor is off).
+void Drive::StepStop() {
+  if (!stop_.has_value() || !stop_->acked)
+    return;
+  const std::optional<AxisTelemetry> t = axis_.telemetry();
+  if (!TelemetryFresh()) {
+    FinishStop();
+    return;
+  }
+  if (!t || t->sequence <= stop_->after_sequence)
+    return;
+  const bool stopped = t->desired_velocity_word == 0 || (t->status & lm629::kStatusMotorOff) != 0;
+  if (stopped)
+    FinishStop();
+}
+
+void Drive::FinishStop() {
+  const StopJob job = *stop_;
+  stop_.reset();
+  auto done = [this, job]() {
+    const int16_t qs = Get<int16_t>(0x605A);
+    switch (job.purpose) {
+      case StopPurpose::kQuickStop:
+      case StopPurpose::kFaultReaction:
+        ApplyTransition(sm_.OnReactionComplete(qs));
+        break;
+      case StopPurpose::kHalt:
+        target_reached_ = true;  // halted and standing still (reference §2.6)
+        break;
+      case StopPurpose::kDisable:
+      case StopPurpose::kModeChange:
+        break;
+    }
+    UpdateStatusword();
+  };
+  if (job.motor_off_after) {
+    SubmitMotorOff(done);
+  } else {
+    done();
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Power state machine glue.
+// ---------------------------------------------------------------------------------------
+
+bool Drive::FaultConditionsPersist() const { return !chip_initialized_ || !TelemetryFresh(); }
+
+void Drive::CompleteFaultReset() {
+  for (uint16_t code : active_faults_) {
+    if (code != kFaultHeartbeat)  // the Node owns 0x8130 (raised/cleared by heartbeats)
+      node_errors_.push_back(NodeError{code, 0, false});
+  }
+  active_faults_.clear();
+  heartbeat_lost_ = false;
+  following_error_ = false;
+  od().Set<uint16_t>(0x603F, 0, 0);
+  const bool misaligned =
+      last_telemetry_ &&
+      ((last_telemetry_->status & lm629::kStatusPositionError) != 0 ||
+       std::llabs(int64_t{last_telemetry_->desired_position_counts} -
+                  last_telemetry_->real_position_counts) > int64_t{Get<uint32_t>(0x6067)});
+  if (misaligned) {
+    ReinitialiseKeepingPosition();
+  } else {
+    SubmitClearFlags();
+  }
+}
+
+// After an LPES trip (or any stop that left the trajectory generator's desired position far
+// from the real one) STT would servo straight back into the error: the LM629 has no command
+// that sets the desired position to the real one. So the chip is reset (desired = real = 0)
+// and the user frame is carried over in the home offset (0x6064 stays continuous; the motor
+// is off, so the few counts it may coast between the last snapshot and RESET are the error).
+void Drive::ReinitialiseKeepingPosition() {
+  if (last_telemetry_)
+    home_offset_applied_ += last_telemetry_->real_position_counts;
+  chip_initialized_ = false;
+  last_telemetry_.reset();
+  velocity_history_.clear();
+  StartInit();
+}
+
+void Drive::OnControlwordWrite(uint16_t cw) {
+  const uint16_t previous = sm_.last_controlword();
+  uint16_t effective = cw;
+  const bool reset_edge = (cw & kCwFaultReset) != 0 && (previous & kCwFaultReset) == 0;
+  if (sm_.state() == PowerState::kFault && reset_edge && FaultConditionsPersist())
+    effective = static_cast<uint16_t>(cw & ~kCwFaultReset);  // refused: retry works later
+  const Transition t = sm_.OnControlword(effective, Get<int16_t>(0x605A));
+  if (t.happened()) {
+    if (t.last() == 15)
+      CompleteFaultReset();
+    ApplyTransition(t);
+  }
+  if (sm_.state() == PowerState::kOperationEnabled)
+    ModeSpecific(cw, t.happened() && t.from != PowerState::kOperationEnabled ? 0 : previous);
+  UpdateStatusword();
+}
+
+void Drive::ApplyTransition(const Transition& t) {
+  if (!t.happened())
+    return;
+  switch (t.last()) {
+    case 4:
+    case 16:
+      ResetModeState();
+      stop_.reset();
+      SubmitEnable();
+      if (last_telemetry_)
+        last_target_user_ = last_telemetry_->real_position_counts + home_offset_applied_;
+      if (mode_ == kModeProfileVelocity)
+        velocity_dirty_ = true;
+      break;
+    case 5:  // disable operation: 0x605C
+    case 8:  // shutdown: 0x605B
+      if (t.from != PowerState::kOperationEnabled)
+        break;
+      if (Get<int16_t>(t.last() == 5 ? 0x605C : 0x605B) == 1) {
+        StartStop(StopPurpose::kDisable, false, true);
+      } else {
+        stop_.reset();
+        SubmitMotorOff();
+      }
+      ResetModeState();
+      break;
+    case 9:
+      stop_.reset();
+      SubmitMotorOff();
+      ResetModeState();
+      break;
+    case 11: {
+      const int16_t qs = Get<int16_t>(0x605A);
+      ResetModeState();
+      if (t.count == 2) {  // option 0: coast (11 + 12)
+        stop_.reset();
+        SubmitMotorOff();
+        break;
+      }
+      // 1/5: slow-down ramp (the chip's one acceleration); 2-4/6-8: quick stop ramp = the
+      // LM629's abrupt stop (maximum deceleration; 0x6085 cannot be represented).
+      StartStop(
+          StopPurpose::kQuickStop, qs == 1 || qs == 5, !PowerStateMachine::QuickStopStays(qs));
+      break;
+    }
+    case 12:
+      if (t.from == PowerState::kQuickStopActive && !stop_.has_value()) {
+        // By the master (disable voltage) or after the ramp (motor already off then).
+        SubmitMotorOff();
+      }
+      break;
+    case 13: {
+      ResetModeState();
+      const int16_t reaction = Get<int16_t>(0x605E);
+      const bool motor_already_off =
+          last_telemetry_ && (last_telemetry_->status & lm629::kStatusMotorOff) != 0;
+      if (reaction == 0 || motor_already_off || !chip_initialized_ || !TelemetryFresh()) {
+        stop_.reset();
+        SubmitMotorOff([this]() {
+          ApplyTransition(sm_.OnReactionComplete(Get<int16_t>(0x605A)));
+          UpdateStatusword();
+        });
+      } else {
+        StartStop(StopPurpose::kFaultReaction, reaction == 1, true);
+      }
+      break;
+    }
+    default:
+      break;
+  }
+}
+
+void Drive::RaiseFault(uint16_t code, uint8_t register_bits) {
+  if (std::find(active_faults_.begin(), active_faults_.end(), code) == active_faults_.end()) {
+    active_faults_.push_back(code);
+    if (code != kFaultHeartbeat)
+      node_errors_.push_back(NodeError{code, register_bits, true});
+  }
+  od().Set<uint16_t>(0x603F, 0, code);
+  ApplyTransition(sm_.OnFault());
+  UpdateStatusword();
+}
+
+void Drive::ResetModeState() {
+  set_point_ack_ = false;
+  set_point_in_flight_ = false;
+  active_.reset();
+  buffered_.reset();
+  in_window_since_.reset();
+  target_reached_ = false;
+  velocity_running_ = false;
+  running_velocity_rpm_.reset();
+  velocity_in_window_ = false;
+  velocity_window_since_.reset();
+  halted_ = false;
+  index_searching_ = false;
+  if (homing_ == Homing::kInProgress)
+    homing_ = Homing::kIdle;
+  if (homing_ != Homing::kAttained)
+    homing_ = Homing::kIdle;
+}
+
+bool Drive::Moving() const {
+  return velocity_running_ || set_point_in_flight_ || (active_.has_value() && !target_reached_);
+}
+
+void Drive::ModeSpecific(uint16_t cw, uint16_t previous_cw) {
+  const bool halt = (cw & kCwHalt) != 0;
+  const bool new_set_point_edge = (cw & kCwNewSetPoint) != 0 && (previous_cw & kCwNewSetPoint) == 0;
+  if (halt && !halted_) {
+    halted_ = true;
+    active_.reset();
+    buffered_.reset();
+    set_point_ack_ = false;
+    target_reached_ = false;
+    // 0x605D: 1 = slow-down ramp (the chip's acceleration); 2-4 = abrupt stop.
+    StartStop(StopPurpose::kHalt, Get<int16_t>(0x605D) != 1, false);
+    return;
+  }
+  if (!halt && halted_) {
+    // Choice (UNCERTAIN on EPOS, reference §2.6): releasing halt does not resume a PPM move;
+    // PVM runs the target velocity again.
+    halted_ = false;
+    if (mode_ == kModeProfileVelocity)
+      velocity_dirty_ = true;
+  }
+  if (halted_)
+    return;
+  switch (mode_) {
+    case kModeProfilePosition:
+      if ((cw & kCwNewSetPoint) == 0 && set_point_ack_ && !buffered_.has_value())
+        set_point_ack_ = false;  // handshake: the master cleared bit 4 after seeing bit 12
+      if (new_set_point_edge)
+        StartSetPoint(cw);
+      break;
+    case kModeProfileVelocity:
+      if (!running_velocity_rpm_.has_value() ||
+          *running_velocity_rpm_ != static_cast<double>(Get<int32_t>(0x60FF)))
+        velocity_dirty_ = true;
+      break;
+    case kModeHoming:
+      if (new_set_point_edge)
+        StartHoming();
+      break;
+    default:
+      break;
+  }
+}
+
+void Drive::StartSetPoint(uint16_t cw) {
+  if (set_point_in_flight_ || (set_point_ack_ && buffered_.has_value()))
+    return;  // buffer full: the edge is ignored (bit 12 stays 1)
+  const int32_t target = Get<int32_t>(0x607A);
+  const bool relative = (cw & kCwRelative) != 0;
+  const int64_t user = relative ? int64_t{last_target_user_} + target : int64_t{target};
+  // Software limits first: nothing outside 0x607D reaches the chip.
+  if (user < Get<int32_t>(0x607D, 1) || user > Get<int32_t>(0x607D, 2)) {
+    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
+    return;
+  }
+  const auto counts = units_.PositionFromIncrements(user - home_offset_applied_);
+  if (!counts.has_value()) {
+    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
+    return;
+  }
+  SetPoint sp;
+  sp.target_counts = *counts;
+  sp.target_user = static_cast<int32_t>(user);
+  const bool immediate = (cw & kCwChangeImmediately) != 0;
+  if (!immediate && active_.has_value() && !target_reached_) {
+    buffered_ = sp;  // one slot; started when the present move reaches its target
+    set_point_ack_ = true;
+    last_target_user_ = sp.target_user;
+    return;
+  }
+  RunSetPoint(sp);
+}
+
+void Drive::RunSetPoint(const SetPoint& sp) {
+  auto acc = AccelerationWord();
+  auto vel = units_.VelocityWordFromRpm(Get<uint32_t>(0x6081));
+  if (!acc.has_value() || !vel.has_value()) {
+    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+    return;
+  }
+  lm629::TrajectoryParams p;
+  p.mode = lm629::TrajectoryMode::Position();
+  // The chip refuses an acceleration change during a position-mode move (command error):
+  // a changed 0x6083/0x6084 then waits for the next move from standstill.
+  const bool moving = active_.has_value() && !target_reached_;
+  // Datasheet p20: A must not exceed V; a slow move gets a gentler ramp (docs/cia402.md).
+  const uint32_t acc_word = std::min(*acc, *vel);
+  if (!moving || loaded_acceleration_word_ == acc_word)
+    p.acceleration = acc_word;
+  p.velocity = *vel;
+  p.position = sp.target_counts;
+  auto start = lm629::MakeLoadAndStartBatch(p);
+  if (!start.has_value()) {
+    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+    return;
+  }
+  lm629::BusBatch b = ClearMotionFlagsBatch();
+  b.Append(*start);
+  set_point_in_flight_ = true;
+  target_reached_ = false;
+  in_window_since_.reset();
+  last_target_user_ = sp.target_user;
+  const std::optional<uint32_t> acc_loaded = p.acceleration;
+  Submit(b, [this, sp, acc_loaded](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    if (!set_point_in_flight_)
+      return;  // superseded (halt, quick stop, fault, mode change)
+    set_point_in_flight_ = false;
+    const auto ok = CheckStart(r);
+    if (!ok.has_value()) {
+      if (ok.error() == lm629::Lm629Error::kCommandError)
+        RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+      else
+        RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
+      return;
+    }
+    if (acc_loaded)
+      loaded_acceleration_word_ = acc_loaded;
+    // The chip accepted the set-point: acknowledge (bit 12), track it for bit 10.
+    set_point_ack_ = true;
+    active_ = sp;
+    const std::optional<AxisTelemetry> t = axis_.telemetry();
+    active_after_sequence_ = t ? t->sequence : 0;
+    UpdateStatusword();
+  });
+}
+
+void Drive::StartVelocity() {
+  velocity_dirty_ = false;
+  const int32_t rpm = Get<int32_t>(0x60FF);
+  auto cmd = units_.VelocityCommandFromRpm(static_cast<double>(rpm));
+  auto acc = AccelerationWord();
+  if (!cmd.has_value() || !acc.has_value()) {
+    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+    return;
+  }
+  lm629::TrajectoryParams p;
+  p.mode = lm629::TrajectoryMode::Velocity(cmd->direction);
+  if (cmd->word == 0) {
+    // Target 0: a smooth stop at the loaded acceleration (LTRJ would refuse V = 0 < A).
+    p.stop = lm629::StopMode::kSmoothly;
+  } else {
+    // Datasheet p20: A must not exceed V; a slow target gets a gentler ramp (docs/cia402.md).
+    p.acceleration = std::min(*acc, cmd->word);
+    p.velocity = cmd->word;
+  }
+  auto start = lm629::MakeLoadAndStartBatch(p);
+  if (!start.has_value()) {
+    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+    return;
+  }
+  lm629::BusBatch b = ClearMotionFlagsBatch();
+  b.Append(*start);
+  running_velocity_rpm_ = static_cast<double>(rpm);
+  velocity_running_ = rpm != 0;
+  velocity_in_window_ = false;
+  velocity_window_since_.reset();
+  const uint32_t word = p.acceleration.value_or(loaded_acceleration_word_.value_or(0));
+  Submit(b, [this, word](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    const auto ok = CheckStart(r);
+    if (!ok.has_value()) {
+      if (ok.error() == lm629::Lm629Error::kCommandError)
+        RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+      else
+        RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
+      return;
+    }
+    loaded_acceleration_word_ = word;
+  });
+}
+
+// Methods 35 and 37: the present position is home. DFH zeroes the chip's counter; 0x6064
+// then reads 0x607C there (0x6064 = chip counts + home offset; docs/cia402.md).
+void Drive::StartHoming() {
+  homing_ = Homing::kInProgress;
+  referenced_ = false;
+  const int8_t method = Get<int8_t>(0x6098);
+  if (method == 33 || method == 34) {
+    StartIndexHoming(method == 34);
+    return;
+  }
+  Submit(lm629::MakeSimpleCommandBatch(lm629::Lm629Command::kDefineHome),
+         [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+           if (homing_ != Homing::kInProgress)
+             return;
+           if (!r.has_value()) {
+             homing_ = Homing::kError;
+             UpdateStatusword();
+             return;
+           }
+           home_offset_applied_ = Get<int32_t>(0x607C);
+           last_target_user_ = home_offset_applied_;
+           referenced_ = true;
+           homing_ = Homing::kAttained;
+           UpdateStatusword();
+         });
+}
+
+// Methods 33 (negative) and 34 (positive): run at the zero-search speed 0x6099:2 with the
+// homing acceleration 0x609A until the chip latches the index (SIP; status bit 3), then stop
+// smoothly and read the latched position (RDIP). The index becomes 0x607C in 0x6064; the axis
+// stays where the stop ramp ended (it does not move back onto the index: choice).
+void Drive::StartIndexHoming(bool positive) {
+  auto vel = units_.VelocityWordFromRpm(Get<uint32_t>(0x6099, 2));
+  auto acc = units_.AccelerationWordFromRpmPerS(Get<uint32_t>(0x609A));
+  if (!vel.has_value() || !acc.has_value()) {
+    homing_ = Homing::kError;
+    return;
+  }
+  lm629::InterruptSet clear;
+  clear.index_pulse = true;
+  clear.command_error = true;
+  clear.trajectory_complete = true;
+  lm629::BusBatch b = lm629::MakeResetInterruptsBatch(clear);
+  b.Append(lm629::MakeSimpleCommandBatch(lm629::Lm629Command::kSetIndexPosition));
+  lm629::TrajectoryParams p;
+  p.mode = lm629::TrajectoryMode::Velocity(positive ? lm629::Direction::kForward
+                                                    : lm629::Direction::kReverse);
+  p.acceleration = std::min(*acc, *vel);
+  p.velocity = *vel;
+  auto start = lm629::MakeLoadAndStartBatch(p);
+  if (!start.has_value()) {
+    homing_ = Homing::kError;
+    return;
+  }
+  b.Append(*start);
+  loaded_acceleration_word_ = p.acceleration;
+  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    if (homing_ != Homing::kInProgress)
+      return;
+    if (!CheckStart(r).has_value()) {
+      homing_ = Homing::kError;
+      UpdateStatusword();
+      return;
+    }
+    const std::optional<AxisTelemetry> t = axis_.telemetry();
+    index_search_after_sequence_ = t ? t->sequence : 0;
+    index_searching_ = true;
+  });
+}
+
+void Drive::FinishIndexHoming() {
+  index_searching_ = false;
+  lm629::TrajectoryParams p;
+  p.stop = lm629::StopMode::kSmoothly;
+  auto stop = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(stop.has_value());
+  lm629::BusBatch b = *stop;
+  b.Append(lm629::MakeReadBatch(lm629::Lm629Command::kReadIndexPosition));
+  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+    if (homing_ != Homing::kInProgress)
+      return;
+    if (!r.has_value() || r->size() != 5) {
+      homing_ = Homing::kError;
+      UpdateStatusword();
+      return;
+    }
+    const auto index = lm629::DecodePositionReply(r->bytes().subspan(1, 4));
+    if (!index.has_value()) {
+      homing_ = Homing::kError;
+      UpdateStatusword();
+      return;
+    }
+    home_offset_applied_ = Get<int32_t>(0x607C) - *index;
+    last_target_user_ = Get<int32_t>(0x607C);
+    referenced_ = true;
+    homing_ = Homing::kAttained;
+    UpdateStatusword();
+  });
+}
+
+// ---------------------------------------------------------------------------------------
+// Telemetry, statusword, Tick.
+// ---------------------------------------------------------------------------------------
+
+bool Drive::TelemetryFresh() const {
+  const Duration age = axis_.TelemetryAge(now_);
+  if (age <= config_.telemetry_stale_after)
+    return true;
+  // Before the first snapshot after power-up, "stale" starts counting at init completion.
+  if (!axis_.telemetry().has_value())
+    return !init_done_at_.has_value() || now_ - *init_done_at_ <= config_.telemetry_stale_after;
+  return false;
+}
+
+void Drive::UpdateFromTelemetry() {
+  const Duration age = axis_.TelemetryAge(now_);
+  const auto age_ms = std::chrono::duration_cast<std::chrono::milliseconds>(age).count();
+  od().Set<uint16_t>(
+      kObjTelemetryAge,
+      0,
+      static_cast<uint16_t>(age == Duration::max() ? 0xFFFF : std::min<int64_t>(age_ms, 0xFFFF)));
+  const AxisLinkStats s = axis_.link_stats();
+  od().Set<uint32_t>(kObjLinkStatistics, 1, s.batches_ok);
+  od().Set<uint32_t>(kObjLinkStatistics, 2, s.batches_failed);
+  od().Set<uint32_t>(kObjLinkStatistics, 3, s.telemetry_snapshots);
+
+  const std::optional<AxisTelemetry> t = axis_.telemetry();
+  if (!t.has_value() || (last_telemetry_ && last_telemetry_->sequence == t->sequence))
+    return;
+  // 0x606C / 0x6069: the real position's slope over the snapshots of the last 10 ms (one
+  // 2 ms difference is too coarse: 1 count = 14.6 rpm, and the servo's ripple shows).
+  velocity_history_.emplace_back(t->sampled_at, t->real_position_counts);
+  while (velocity_history_.size() > 2 &&
+         t->sampled_at - velocity_history_[1].first >= std::chrono::milliseconds(10))
+    velocity_history_.pop_front();
+  if (velocity_history_.size() >= 2 && t->sampled_at > velocity_history_.front().first) {
+    const double dt_s =
+        std::chrono::duration<double>(t->sampled_at - velocity_history_.front().first).count();
+    const double counts_per_s =
+        (static_cast<double>(t->real_position_counts) - velocity_history_.front().second) / dt_s;
+    velocity_actual_rpm_ = counts_per_s * 60.0 / units_.counts_per_rev();
+    od().Set<int32_t>(0x6069, 0, static_cast<int32_t>(std::lround(counts_per_s)));
+  }
+  last_telemetry_ = t;
+  const int32_t pos_user = t->real_position_counts + home_offset_applied_;
+  od().Set<int32_t>(0x6063, 0, t->real_position_counts);
+  od().Set<int32_t>(0x6064, 0, pos_user);
+  od().Set<int32_t>(0x6062, 0, t->desired_position_counts + home_offset_applied_);
+  od().Set<int32_t>(
+      0x606B,
+      0,
+      static_cast<int32_t>(std::lround(units_.RpmFromVelocityWord(t->desired_velocity_word))));
+  od().Set<int32_t>(0x606C, 0, static_cast<int32_t>(std::lround(velocity_actual_rpm_)));
+  od().Set<uint8_t>(kObjRawStatus, 0, t->status);
+  od().Set<uint16_t>(kObjRawSignals, 0, t->signals);
+
+  const uint32_t window = Get<uint32_t>(0x6065);
+  const int64_t error = std::llabs(int64_t{t->desired_position_counts} - t->real_position_counts);
+  following_error_ = window != kFollowingErrorOff && error > window;
+
+  if (!chip_initialized_ || clearing_flags_ || t->sequence <= flags_epoch_sequence_)
+    return;
+  if ((t->status & lm629::kStatusPositionError) != 0) {
+    following_error_ = true;
+    RaiseFault(kFaultFollowingError, protocol::canopen::kErrDeviceProfile);
+  }
+  if ((t->status & lm629::kStatusCommandError) != 0)
+    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
+
+  if (sm_.state() != PowerState::kOperationEnabled)
+    return;
+  if (mode_ == kModeProfileVelocity && velocity_running_ &&
+      (pos_user < Get<int32_t>(0x607D, 1) || pos_user > Get<int32_t>(0x607D, 2))) {
+    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
+    return;
+  }
+  if (mode_ == kModeProfilePosition && active_.has_value() && !target_reached_ &&
+      t->sequence > active_after_sequence_) {
+    const bool complete = (t->status & lm629::kStatusTrajectoryComplete) != 0;
+    const bool inside =
+        std::llabs(int64_t{pos_user} - active_->target_user) <= int64_t{Get<uint32_t>(0x6067)};
+    if (complete && inside) {
+      if (!in_window_since_)
+        in_window_since_ = t->sampled_at;
+      if (t->sampled_at - *in_window_since_ >= std::chrono::milliseconds(Get<uint16_t>(0x6068))) {
+        target_reached_ = true;
+        if ((sm_.last_controlword() & kCwNewSetPoint) == 0 && !buffered_.has_value())
+          set_point_ack_ = false;
+        if (buffered_.has_value()) {
+          const SetPoint next = *buffered_;
+          buffered_.reset();
+          set_point_ack_ = false;
+          RunSetPoint(next);
+        }
+      }
+    } else {
+      in_window_since_.reset();
+    }
+  }
+  if (mode_ == kModeHoming && index_searching_ && t->sequence > index_search_after_sequence_ &&
+      (t->status & lm629::kStatusIndexPulse) != 0)
+    FinishIndexHoming();
+  if (mode_ == kModeProfileVelocity) {
+    const double target = running_velocity_rpm_.value_or(0.0);
+    const bool inside = std::fabs(velocity_actual_rpm_ - target) <= Get<uint16_t>(0x606D);
+    if (inside) {
+      if (!velocity_window_since_)
+        velocity_window_since_ = t->sampled_at;
+      velocity_in_window_ = t->sampled_at - *velocity_window_since_ >=
+                            std::chrono::milliseconds(Get<uint16_t>(0x606E));
+    } else {
+      velocity_window_since_.reset();
+      velocity_in_window_ = false;
+    }
+  }
+}
+
+void Drive::UpdateStatusword() {
+  StatusFlags f;
+  f.remote = remote_;
+  f.manufacturer15 = referenced_;
+  const PowerState s = sm_.state();
+  if (s == PowerState::kOperationEnabled) {
+    switch (mode_) {
+      case kModeProfilePosition:
+        f.target_reached = target_reached_;
+        f.mode_bit12 = set_point_ack_;
+        f.mode_bit13 = following_error_;
+        break;
+      case kModeProfileVelocity:
+        f.target_reached = halted_ ? target_reached_ : velocity_in_window_;
+        f.mode_bit12 = std::fabs(velocity_actual_rpm_) <= Get<uint16_t>(0x606D);
+        break;
+      case kModeHoming:
+        f.target_reached = homing_ != Homing::kInProgress;
+        f.mode_bit12 = homing_ == Homing::kAttained;
+        f.mode_bit13 = homing_ == Homing::kError;
+        break;
+      default:
+        break;
+    }
+  }
+  if (s == PowerState::kFault || s == PowerState::kFaultReactionActive)
+    f.mode_bit13 = following_error_ && mode_ == kModeProfilePosition;
+  statusword_ = ComposeStatusword(s, f);
+  if (node_ != nullptr)
+    od().Set<uint16_t>(0x6041, 0, statusword_);
+}
+
+void Drive::FlushNodeEvents() {
+  for (const NodeError& e : node_errors_) {
+    if (e.raise)
+      (void)node_->RaiseError(e.code, e.register_bits, now_);
+    else
+      (void)node_->ClearError(e.code, now_);
+  }
+  node_errors_.clear();
+  const uint16_t code = Get<uint16_t>(0x603F);
+  if (code != notified_error_code_) {
+    notified_error_code_ = code;
+    node_->NotifyChanged(0x603F, 0, now_);
+  }
+  if (mode_ != notified_mode_) {
+    notified_mode_ = mode_;
+    node_->NotifyChanged(0x6061, 0, now_);
+  }
+  if (statusword_ != notified_statusword_) {
+    notified_statusword_ = statusword_;
+    node_->NotifyChanged(0x6041, 0, now_);
+  }
+}
+
+void Drive::Tick(TimePoint now) {
+  GW_CHECK(node_ != nullptr);
+  now_ = std::max(now_, now);
+  if (!chip_initialized_ && !init_in_flight_ && now_ >= init_retry_at_)
+    StartInit();
+  std::vector<uint16_t> controlwords;
+  controlwords.swap(pending_controlwords_);
+  for (uint16_t cw : controlwords)
+    OnControlwordWrite(cw);
+  UpdateFromTelemetry();
+  if (chip_initialized_ && !TelemetryFresh())
+    RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
+  StepStop();
+  if (chip_initialized_ && sm_.state() != PowerState::kOperationEnabled) {
+    if (filter_dirty_) {
+      filter_dirty_ = false;
+      SubmitFilter();
+    }
+    if (threshold_dirty_) {
+      threshold_dirty_ = false;
+      SubmitPositionErrorThreshold();
+    }
+  }
+  if (velocity_dirty_ && sm_.state() == PowerState::kOperationEnabled &&
+      mode_ == kModeProfileVelocity && !halted_ && !stop_.has_value())
+    StartVelocity();
+  UpdateStatusword();
+  FlushNodeEvents();
+}
+
+TimePoint Drive::NextDeadline() const {
+  // Completions and snapshots are picked up by Tick(): every 1 ms while batches are in
+  // flight, else every 2 ms (the telemetry period), which bounds staleness checks and the
+  // target-reached latency.
+  return now_ + std::chrono::milliseconds(axis_.pending() > 0 ? 1 : 2);
+}
+
+void Drive::OnHeartbeat(const protocol::canopen::HeartbeatEvent& ev) {
+  if (ev.kind != protocol::canopen::HeartbeatEventKind::kTimeout || node_ == nullptr)
+    return;
+  // 0x6007 abort connection option code (CiA 402): 0 none, 1 fault, 2 disable voltage,
+  // 3 quick stop.
+  switch (Get<int16_t>(0x6007)) {
+    case 1:
+      heartbeat_lost_ = true;
+      RaiseFault(kFaultHeartbeat, protocol::canopen::kErrCommunication);
+      break;
+    case 2:
+      od().Set<uint16_t>(0x6040, 0, 0x0000);
+      OnControlwordWrite(0x0000);
+      break;
+    case 3:
+      od().Set<uint16_t>(0x6040, 0, 0x0002);
+      OnControlwordWrite(0x0002);
+      break;
+    default:
+      break;
+  }
+}
+
+void Drive::OnNmt(protocol::canopen::NmtState,
+                  protocol::canopen::NmtState to,
+                  protocol::canopen::NmtReset reset) {
+  remote_ = to == protocol::canopen::NmtState::kOperational;
+  if (node_ != nullptr && reset == protocol::canopen::NmtReset::kApplication) {
+    // Reset node: the dictionary is back at its defaults; so is the drive. The chip keeps
+    // running, so it is switched off and reloaded.
+    stop_.reset();
+    ResetModeState();
+    if (chip_initialized_)
+      SubmitMotorOff();
+    sm_ = PowerStateMachine{};
+    if (chip_initialized_)
+      (void)sm_.Start();
+    active_faults_.clear();
+    mode_ = Get<int8_t>(0x6060);
+    od().Set<int8_t>(0x6061, 0, mode_);
+    home_offset_applied_ = 0;
+    referenced_ = false;
+    homing_ = Homing::kIdle;
+    filter_dirty_ = threshold_dirty_ = true;
+  }
+  UpdateStatusword();
+}
+
+}  // namespace tvs::gateway

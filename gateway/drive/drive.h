@@ -1,0 +1,249 @@
+// tvs::gateway::Drive: the CiA 402 drive of the TVS axis (reference/canopen.md §2-§3,
+// docs/cia402.md). It owns the CiA 402 objects (OdEntries(): rows the Node merges into its
+// dictionary), runs the power state machine (cia402.h) and the modes profile position (1),
+// profile velocity (3) and homing (6, methods 35/37), and turns them into LM629 operations
+// sent through an AxisBackend (axis.h). It never waits for the chip: SDO reads and TPDOs are
+// served from the backend's latest telemetry, refused (0x06060000) when that is stale.
+//
+// The statusword reports only what the chip confirmed (DESIGN.md): bit 12 (set-point
+// acknowledge) once the LTRJ+STT batch completed without command error, bit 10 (target
+// reached) once a later snapshot shows trajectory complete AND the position inside 0x6067
+// for 0x6068 ms.
+//
+// No clocks, no I/O: Tick(now) is the drive's time. Controlword writes are processed by the
+// next Tick() (after the whole SDO/RPDO was written: an RPDO mapping 0x6040 before 0x607A
+// must see the new target with the new-set-point edge), so the daemon calls Tick() right
+// after every Node::OnFrame(). Other hooks use the time of the latest Tick().
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <set>
+#include <span>
+#include <vector>
+
+#include "gateway/drive/axis.h"
+#include "gateway/drive/cia402.h"
+#include "lm629/error.h"
+#include "lm629/operations.h"
+#include "lm629/units.h"
+#include "protocol/canopen/heartbeat.h"
+#include "protocol/canopen/nmt.h"
+#include "protocol/canopen/node.h"
+#include "protocol/canopen/od_types.h"
+#include "protocol/canopen/sdo_abort.h"
+
+namespace tvs::gateway {
+
+/// The one place where LM629-layer errors become SDO abort codes (STYLE.md rule 10).
+///   kBusyTimeout, kResetFailed, kLinkError, kProtocolError, kNotInitialized -> 0x06060000
+///   kOutOfRange -> 0x06090031 (value too high: the chip cannot represent it)
+///   kCommandError -> 0x08000022 (the chip refused it in its present state)
+///   kInvalidArgument -> 0x06090030
+protocol::canopen::SdoAbort ToSdoAbort(lm629::Lm629Error e);
+
+/// Fault codes (0x603F / EMCY; docs/faults.md).
+inline constexpr uint16_t kFaultLinkOrTelemetry = 0x7500;  // telemetry stale / link lost
+inline constexpr uint16_t kFaultChipReset = 0x5000;        // LM629 lost its state
+inline constexpr uint16_t kFaultFollowingError = 0x8611;   // LM629 excessive position error
+inline constexpr uint16_t kFaultCommandError = 0xFF80;     // LM629 command error
+inline constexpr uint16_t kFaultHeartbeat = 0x8130;        // master heartbeat lost (0x6007 = 1)
+inline constexpr uint16_t kFaultSoftwareLimit = 0x8612;    // software position limit (0x607D)
+
+// LM629-only objects (docs/cia402.md "Manufacturer objects"). EPOS2 uses 0x2000-0x2300 and
+// EPOS4 0x3000-0x3FFF (reference/canopen.md §3.3-3.5), so 0x2600-0x26FF is free on both.
+inline constexpr uint16_t kObjIntegrationLimit = 0x2610;    // U16 rw, LFIL il
+inline constexpr uint16_t kObjDerivativeSampling = 0x2611;  // U8 rw, LFIL ds code
+inline constexpr uint16_t kObjRawStatus = 0x2620;           // U8 ro, RDSTAT
+inline constexpr uint16_t kObjRawSignals = 0x2621;          // U16 ro, RDSIGS
+inline constexpr uint16_t kObjTelemetryAge = 0x2622;        // U16 ro, ms (saturates)
+inline constexpr uint16_t kObjLinkStatistics = 0x2623;      // RECORD of U32 counters
+
+struct DriveConfig {
+  uint32_t chip_clock_hz = lm629::kClock8MHz_Hz;
+  uint32_t counts_per_rev = lm629::kTvsCountsPerRev;
+  /// Indices whose writable sub-indices are locked read-only (0x06010002).
+  std::vector<uint16_t> read_only_objects;
+  /// Telemetry older than this is stale: objects from it abort 0x06060000 and, once the
+  /// chip is initialised, the drive faults (0x7500). 100 ms: 50 snapshots at 2 ms; well
+  /// under python canopen's 0.3 s SDO timeout. UNCERTAIN (docs/faults.md).
+  Duration telemetry_stale_after = std::chrono::milliseconds(100);
+  /// Wait before retrying a failed chip initialisation.
+  Duration init_retry = std::chrono::milliseconds(500);
+};
+
+class Drive {
+ public:
+  /// The drive's dictionary rows (CiA 402 + LM629-only objects), sorted.
+  static std::span<const protocol::canopen::OdEntry> OdEntries();
+  /// Factory-default PDOs, EPOS-like (docs/cia402.md "Default PDO mapping"), all valid and
+  /// event-driven (type 255): RPDO1 = 0x6040; RPDO2 = 0x6040 + 0x607A; TPDO1 = 0x6041;
+  /// TPDO2 = 0x6041 + 0x6064.
+  static std::vector<protocol::canopen::PdoDefault> DefaultRpdos();
+  static std::vector<protocol::canopen::PdoDefault> DefaultTpdos();
+
+  /// `axis` must outlive the drive. @returns kInvalidArgument for a bad clock/resolution.
+  static Result<std::unique_ptr<Drive>, lm629::Lm629Error> Create(const DriveConfig& config,
+                                                                  AxisBackend& axis);
+  Drive(const Drive&) = delete;
+  Drive& operator=(const Drive&) = delete;
+  ~Drive();
+
+  /// Installs the object hooks on `node` (which must hold OdEntries() and outlive the drive)
+  /// and starts the chip initialisation (RESET check, MSKI, LPES, LFIL+UDF) at `now`. The
+  /// state stays Not Ready To Switch On until the chip answered.
+  void Attach(protocol::canopen::Node& node, TimePoint now);
+
+  /// Runs the drive at `now`: faults from telemetry, target reached, stop ramps, the
+  /// objects served from telemetry, event TPDOs for what changed.
+  void Tick(TimePoint now);
+  /// When Tick must run next: 1 ms after the last Tick while batches are pending, else 2 ms.
+  TimePoint NextDeadline() const;
+
+  /// NodeCallbacks::on_heartbeat: kTimeout applies 0x6007.
+  void OnHeartbeat(const protocol::canopen::HeartbeatEvent& ev);
+  /// NodeCallbacks::on_nmt: bit 9 (remote) follows NMT operational; reset application
+  /// restores the drive's defaults (the dictionary already did).
+  void OnNmt(protocol::canopen::NmtState from,
+             protocol::canopen::NmtState to,
+             protocol::canopen::NmtReset reset);
+
+  PowerState state() const { return sm_.state(); }
+  uint16_t statusword() const { return statusword_; }
+  bool chip_initialized() const { return chip_initialized_; }
+  const lm629::UnitConverter& units() const { return units_; }
+
+ private:
+  enum class StopPurpose : uint8_t { kHalt, kQuickStop, kFaultReaction, kDisable, kModeChange };
+  struct StopJob {
+    StopPurpose purpose = StopPurpose::kHalt;
+    bool motor_off_after = false;  // then LTRJ motor off
+    bool acked = false;            // stop batch completed
+    uint32_t after_sequence = 0;   // standstill must be seen in a later snapshot
+  };
+  struct SetPoint {
+    int32_t target_counts = 0;  // chip frame
+    int32_t target_user = 0;    // 0x6064 frame
+  };
+
+  Drive(const DriveConfig& config, AxisBackend& axis, lm629::UnitConverter units);
+
+  protocol::canopen::ObjectDictionary& od();
+  template <typename T>
+  T Get(uint16_t index, uint8_t sub = 0) const;
+  void InstallHooks();
+  void HookWrite(uint16_t index, uint8_t sub, protocol::canopen::OdWriteHook hook);
+  bool Locked(uint16_t index) const;
+
+  // Chip operations.
+  void Submit(const lm629::BusBatch& batch, AxisBackend::Completion done);
+  void StartInit();
+  void ReinitialiseKeepingPosition();
+  void OnInitDone(bool ok);
+  lm629::FilterParams Filter() const;
+  void SubmitFilter();
+  void SubmitPositionErrorThreshold();
+  void SubmitEnable();
+  void SubmitMotorOff(std::function<void()> then = {});
+  void SubmitClearFlags(std::function<void()> then = {});
+  void StartStop(StopPurpose purpose, bool abrupt, bool motor_off_after);
+  void StepStop();
+  Result<uint32_t, protocol::canopen::SdoAbort> AccelerationWord() const;
+
+  // State machine glue.
+  void OnControlwordWrite(uint16_t cw);
+  void ApplyTransition(const Transition& t);
+  void RaiseFault(uint16_t code, uint8_t register_bits);
+  bool FaultConditionsPersist() const;
+  void CompleteFaultReset();
+  void FinishStop();
+  void ModeSpecific(uint16_t cw, uint16_t previous_cw);
+  void StartSetPoint(uint16_t cw);
+  void RunSetPoint(const SetPoint& sp);
+  void ResetModeState();
+  bool Moving() const;
+  void FlushNodeEvents();
+  void StartVelocity();
+  void StartHoming();
+  void StartIndexHoming(bool positive);
+  void FinishIndexHoming();
+
+  // Telemetry.
+  void UpdateFromTelemetry();
+  void UpdateStatusword();
+  bool TelemetryFresh() const;
+
+  DriveConfig config_;
+  AxisBackend& axis_;
+  lm629::UnitConverter units_;
+  protocol::canopen::Node* node_ = nullptr;
+  std::set<uint16_t> locked_;
+  TimePoint now_{};
+
+  PowerStateMachine sm_;
+  uint16_t statusword_ = 0;
+  bool remote_ = false;
+
+  // Chip.
+  bool chip_initialized_ = false;
+  bool init_in_flight_ = false;
+  TimePoint init_retry_at_{};
+  std::optional<uint32_t> loaded_acceleration_word_;
+  uint32_t flags_epoch_sequence_ = 0;  // ignore latched status flags up to this snapshot
+  bool clearing_flags_ = false;
+
+  // Faults.
+  std::vector<uint16_t> active_faults_;
+  bool fault_reaction_running_ = false;
+  bool heartbeat_lost_ = false;
+
+  // Modes.
+  int8_t mode_ = 0;
+  std::optional<StopJob> stop_;
+  bool halted_ = false;
+  bool set_point_ack_ = false;
+  bool set_point_in_flight_ = false;
+  std::optional<SetPoint> active_;    // acknowledged set-point being tracked for bit 10
+  std::optional<SetPoint> buffered_;  // bit 5 = 0 while moving: the one-slot buffer
+  uint32_t active_after_sequence_ = 0;
+  std::optional<TimePoint> in_window_since_;
+  bool target_reached_ = false;
+  int32_t last_target_user_ = 0;  // reference for relative moves
+  bool velocity_running_ = false;
+  bool velocity_in_window_ = false;
+  std::optional<TimePoint> velocity_window_since_;
+  enum class Homing : uint8_t { kIdle, kInProgress, kAttained, kError } homing_ = Homing::kIdle;
+  bool referenced_ = false;
+  bool index_searching_ = false;
+  uint32_t index_search_after_sequence_ = 0;
+  int32_t home_offset_applied_ = 0;  // 0x6064 = chip counts + this
+
+  std::optional<double> running_velocity_rpm_;  // PVM target the chip runs now
+  bool velocity_dirty_ = false;
+  bool filter_dirty_ = false;
+  bool threshold_dirty_ = false;
+  std::optional<TimePoint> init_done_at_;
+
+  // Node calls are made from Tick() only (hooks run inside Node::OnFrame).
+  struct NodeError {
+    uint16_t code = 0;
+    uint8_t register_bits = 0;
+    bool raise = true;
+  };
+  std::vector<NodeError> node_errors_;
+  std::vector<uint16_t> pending_controlwords_;  // written by SDO/RPDO, run by Tick()
+  uint16_t notified_statusword_ = 0xFFFF;
+  int8_t notified_mode_ = -128;
+  uint16_t notified_error_code_ = 0xFFFF;
+
+  // Derived from telemetry.
+  std::optional<AxisTelemetry> last_telemetry_;
+  std::deque<std::pair<TimePoint, int32_t>> velocity_history_;  // (sampled_at, real counts)
+  double velocity_actual_rpm_ = 0.0;
+  bool following_error_ = false;
+};
+
+}  // namespace tvs::gateway

@@ -1,0 +1,658 @@
+#include "gateway/drive/drive.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gateway/drive/sim_axis_backend.h"
+#include "protocol/can_frame.h"
+#include "protocol/canopen/eds.h"
+#include "protocol/canopen/eds_lint.h"
+#include "protocol/result_matchers.h"
+
+namespace tvs::gateway {
+namespace {
+
+using protocol::CanFrame;
+using protocol::canopen::Node;
+using protocol::canopen::SdoAbort;
+using std::chrono::milliseconds;
+
+constexpr TimePoint kT0{};
+
+// One node (id 1) + drive + simulated axis, on a fake clock advanced in 1 ms steps.
+class Rig {
+ public:
+  explicit Rig(DriveConfig config = {}, std::vector<protocol::canopen::PdoDefault> tpdo = {})
+      : axis_({}, kT0) {
+    protocol::canopen::NodeConfig nc;
+    nc.node_id = 1;
+    nc.tpdo = std::move(tpdo);
+    nc.rpdo = Drive::DefaultRpdos();
+    protocol::canopen::NodeCallbacks cb;
+    cb.send = [this](const CanFrame& f) { sent_.push_back(f); };
+    cb.on_heartbeat = [this](const protocol::canopen::HeartbeatEvent& e) {
+      if (drive_)
+        drive_->OnHeartbeat(e);
+    };
+    cb.on_nmt = [this](protocol::canopen::NmtState a,
+                       protocol::canopen::NmtState b,
+                       protocol::canopen::NmtReset r) {
+      if (drive_)
+        drive_->OnNmt(a, b, r);
+    };
+    const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
+    auto node = Node::Create(nc, cb, parts);
+    GW_CHECK(node.has_value());
+    node_ = std::move(node).value();
+    auto drive = Drive::Create(config, axis_);
+    GW_CHECK(drive.has_value());
+    drive_ = std::move(drive).value();
+    node_->Start(now_);
+    drive_->Attach(*node_, now_);
+    Run(milliseconds(20));
+    Frame("000#0101");  // NMT start
+    sent_.clear();
+  }
+
+  void Run(Duration d) {
+    const TimePoint end = now_ + d;
+    while (now_ < end) {
+      now_ += milliseconds(1);
+      Step();
+    }
+  }
+  // Runs until `pred` holds (checked every ms) or `limit` passes; returns whether it held.
+  template <typename P>
+  bool RunUntil(P pred, Duration limit = milliseconds(3000)) {
+    const TimePoint end = now_ + limit;
+    while (now_ < end) {
+      if (pred())
+        return true;
+      now_ += milliseconds(1);
+      Step();
+    }
+    return pred();
+  }
+  void Step() {
+    axis_.AdvanceTo(now_);
+    drive_->Tick(now_);
+    node_->Tick(now_);
+  }
+  void Frame(const std::string& text) {
+    auto f = protocol::ParseCanFrame(text);
+    GW_CHECK(f.has_value());
+    node_->OnFrame(*f, now_);
+    drive_->Tick(now_);
+  }
+
+  // Expedited SDO download; returns the abort code (0 = success).
+  uint32_t Write(uint16_t index, uint8_t sub, uint32_t value, int size) {
+    CanFrame f;
+    f.id = 0x601;
+    f.len = 8;
+    f.data[0] = size == 1 ? 0x2F : size == 2 ? 0x2B : 0x23;
+    f.data[1] = static_cast<uint8_t>(index);
+    f.data[2] = static_cast<uint8_t>(index >> 8);
+    f.data[3] = sub;
+    for (int i = 0; i < 4; ++i)
+      f.data[4 + i] = i < size ? static_cast<uint8_t>(value >> (8 * i)) : 0;
+    return Transfer(f, nullptr);
+  }
+  // Expedited SDO upload; aborts come back as the code in `abort`.
+  uint32_t Read(uint16_t index, uint8_t sub, uint32_t* abort = nullptr) {
+    CanFrame f;
+    f.id = 0x601;
+    f.len = 8;
+    f.data[0] = 0x40;
+    f.data[1] = static_cast<uint8_t>(index);
+    f.data[2] = static_cast<uint8_t>(index >> 8);
+    f.data[3] = sub;
+    uint32_t value = 0;
+    const uint32_t a = Transfer(f, &value);
+    if (abort != nullptr)
+      *abort = a;
+    return value;
+  }
+  uint16_t Statusword() { return static_cast<uint16_t>(Read(0x6041, 0)); }
+  int32_t Position() { return static_cast<int32_t>(Read(0x6064, 0)); }
+  void Controlword(uint16_t cw) { EXPECT_EQ(Write(0x6040, 0, cw, 2), 0u) << cw; }
+
+  // Frames with CAN-ID `id` sent since the last call, in can-utils form.
+  std::vector<std::string> Take(uint32_t id) {
+    std::vector<std::string> out;
+    for (const CanFrame& f : sent_) {
+      if (f.id == id)
+        out.push_back(protocol::ToString(f));
+    }
+    sent_.clear();
+    return out;
+  }
+
+  // EMCY frames (0x081) sent since the last call, in can-utils form.
+  std::vector<std::string> TakeEmcy() {
+    std::vector<std::string> out;
+    for (const CanFrame& f : sent_) {
+      if (f.id == 0x081)
+        out.push_back(protocol::ToString(f));
+    }
+    sent_.clear();
+    return out;
+  }
+
+  void Enable() {
+    Controlword(0x06);
+    Controlword(0x0F);
+    Run(milliseconds(10));
+  }
+
+  SimAxisBackend& axis() { return axis_; }
+  Drive& drive() { return *drive_; }
+  Node& node() { return *node_; }
+  TimePoint now() const { return now_; }
+
+ private:
+  uint32_t Transfer(const CanFrame& req, uint32_t* value) {
+    const size_t before = sent_.size();
+    node_->OnFrame(req, now_);
+    drive_->Tick(now_);
+    for (size_t i = before; i < sent_.size(); ++i) {
+      const CanFrame f = sent_[i];
+      if (f.id != 0x581)
+        continue;
+      sent_.erase(sent_.begin() + static_cast<std::ptrdiff_t>(i));
+      const uint32_t payload = static_cast<uint32_t>(f.data[4]) | (f.data[5] << 8) |
+                               (f.data[6] << 16) | (static_cast<uint32_t>(f.data[7]) << 24);
+      if (f.data[0] == 0x80)
+        return payload;
+      if (value != nullptr)
+        *value = payload;
+      return 0;
+    }
+    ADD_FAILURE() << "no SDO response";
+    return 0xFFFFFFFF;
+  }
+
+  SimAxisBackend axis_;
+  TimePoint now_ = kT0;
+  std::vector<CanFrame> sent_;
+  std::unique_ptr<Node> node_;
+  std::unique_ptr<Drive> drive_;
+};
+
+TEST(ToSdoAbort, EveryLm629Error_MapsToOneAbort) {
+  using lm629::Lm629Error;
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kBusyTimeout), SdoAbort::kHardware);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kLinkError), SdoAbort::kHardware);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kResetFailed), SdoAbort::kHardware);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kNotInitialized), SdoAbort::kHardware);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kProtocolError), SdoAbort::kHardware);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kOutOfRange), SdoAbort::kValueTooHigh);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kCommandError), SdoAbort::kDeviceState);
+  EXPECT_EQ(ToSdoAbort(Lm629Error::kInvalidArgument), SdoAbort::kInvalidValue);
+}
+
+TEST(Drive, PowerUp_ChipInitialisedThenSwitchOnDisabled) {
+  Rig rig;
+  EXPECT_TRUE(rig.drive().chip_initialized());
+  EXPECT_EQ(rig.Statusword(), 0x0240);  // SOD + remote (NMT operational)
+  EXPECT_EQ(rig.Read(0x6502, 0), 0x00000025u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 1u);
+}
+
+TEST(Drive, EposSequence_ProfilePosition_MovesToTargetAckThenReached) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 1, 1), 0u);
+  EXPECT_EQ(rig.Write(0x6081, 0, 1000, 4), 0u);   // rpm
+  EXPECT_EQ(rig.Write(0x6083, 0, 10000, 4), 0u);  // rpm/s
+  EXPECT_EQ(rig.Write(0x607A, 0, 4096, 4), 0u);   // one revolution
+  rig.Controlword(0x06);
+  EXPECT_EQ(rig.Statusword(), 0x0221);
+  rig.Controlword(0x0F);
+  EXPECT_EQ(rig.Statusword(), 0x0237);
+  rig.Run(milliseconds(10));
+  EXPECT_EQ(rig.Statusword(), 0x0237);
+  rig.Controlword(0x1F);
+  rig.Controlword(0x0F);
+  std::vector<uint16_t> seen;
+  const bool reached = rig.RunUntil([&] {
+    const uint16_t sw = rig.Statusword();
+    if (seen.empty() || seen.back() != sw)
+      seen.push_back(sw);
+    return (sw & 0x0400) != 0;
+  });
+  ASSERT_TRUE(reached);
+  // 0x0237 while the chip takes the set-point, 0x1237 once it accepted, then 0x0637.
+  EXPECT_THAT(seen, ::testing::ElementsAre(0x0237, 0x1237, 0x0637));
+  EXPECT_NEAR(rig.Position(), 4096, 4);
+  EXPECT_NEAR(rig.axis().axis().chip().real_position(), 4096, 4);
+}
+
+TEST(Drive, ProfilePosition_RelativeMove_AddsToPreviousTarget) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 2000, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Controlword(0x0F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  EXPECT_EQ(rig.Write(0x607A, 0, 1000, 4), 0u);
+  rig.Controlword(0x7F);  // relative + immediate + new set-point
+  rig.Controlword(0x4F);
+  rig.Run(milliseconds(5));
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  EXPECT_NEAR(rig.Position(), 3000, 4);
+}
+
+TEST(Drive, OutOfRangeValues_AbortWithValueTooHighOrLow) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6081, 0, 0, 4), 0x06090032u);           // 0 rpm never ends a move
+  EXPECT_EQ(rig.Write(0x6081, 0, 20000, 4), 0x06090031u);       // above 0x607F = 12000
+  EXPECT_EQ(rig.Write(0x6083, 0, 1, 4), 0x06090032u);           // rounds to 0 in 16.16
+  EXPECT_EQ(rig.Write(0x6065, 0, 40000, 4), 0x06090031u);       // LPES holds 0..7FFFh
+  EXPECT_EQ(rig.Write(0x607A, 0, 0x40000000, 4), 0x06090031u);  // beyond +-2^30 counts
+  EXPECT_EQ(rig.Write(0x60FF, 0, static_cast<uint32_t>(-20000), 4), 0x06090032u);
+  EXPECT_EQ(rig.Write(0x6060, 0, 7, 1), 0x06090030u);  // IPM not supported
+  EXPECT_EQ(rig.Write(0x6098, 0, 1, 1), 0x06090030u);  // only methods 35/37
+  EXPECT_EQ(rig.Write(0x60FB, 4, 1, 2), 0x06090031u);  // no velocity feed-forward
+  EXPECT_EQ(rig.Write(0x605A, 0, 9, 2), 0x06090031u);
+  EXPECT_EQ(rig.Read(0x6081, 0), 1000u);  // unchanged
+}
+
+TEST(Drive, SafetyParameters_WhileOperationEnabled_Abort08000022) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607D, 2, 100000, 4), 0x08000022u);
+  EXPECT_EQ(rig.Write(0x6065, 0, 100, 4), 0x08000022u);
+  EXPECT_EQ(rig.Write(0x60FB, 1, 500, 2), 0x08000022u);
+  EXPECT_EQ(rig.Write(kObjIntegrationLimit, 0, 100, 2), 0x08000022u);
+  rig.Controlword(0x06);
+  EXPECT_EQ(rig.Write(0x607D, 2, 100000, 4), 0u);
+  EXPECT_EQ(rig.Write(0x60FB, 1, 500, 2), 0u);
+  EXPECT_EQ(rig.Write(0x607D, 1, 200000, 4), 0x06090036u);  // min above max
+}
+
+TEST(Drive, LockedObject_WriteAbortsReadOnly) {
+  DriveConfig c;
+  c.read_only_objects = {0x6081, 0x60FB};
+  Rig rig(c);
+  EXPECT_EQ(rig.Write(0x6081, 0, 500, 4), 0x06010002u);
+  EXPECT_EQ(rig.Write(0x60FB, 2, 10, 2), 0x06010002u);
+  EXPECT_EQ(rig.Write(0x6083, 0, 5000, 4), 0u);
+  EXPECT_EQ(rig.Read(0x6081, 0), 1000u);
+}
+
+TEST(Drive, StatuswordTpdo_EventDriven_SentOnEveryChange) {
+  protocol::canopen::PdoDefault tpdo1;
+  tpdo1.valid = true;
+  tpdo1.transmission_type = 255;
+  tpdo1.mapping = {0x60410010};
+  Rig rig({}, {tpdo1});
+  rig.Take(0x181);
+  rig.Controlword(0x06);
+  rig.Controlword(0x0F);
+  rig.Run(milliseconds(5));
+  // python canopen reads the statusword from this TPDO (reference §2.1).
+  EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre("181#2102", "181#3702"));
+}
+
+TEST(Drive, DefaultPdos_RpdoControlwordAndTargetMoveTheAxis) {
+  Rig rig({}, Drive::DefaultTpdos());
+  rig.Take(0x181);
+  rig.Frame("201#0600");          // RPDO1: controlword 0x0006
+  rig.Frame("201#0F00");          // 0x000F
+  rig.Frame("301#3F00D0070000");  // RPDO2: controlword 0x003F + target 2000
+  rig.Frame("201#2F00");
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  EXPECT_NEAR(rig.Position(), 2000, 4);
+  const std::vector<std::string> tpdo1 = rig.Take(0x181);
+  ASSERT_FALSE(tpdo1.empty());
+  EXPECT_EQ(tpdo1.front(), "181#2102");
+}
+
+TEST(Drive, ModeChange_DisplayFollowsAtOnce) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 3u);
+  EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 6u);
+}
+
+void ExpectFaultRecovered(Rig& rig) {
+  rig.Controlword(0x00);
+  rig.Controlword(0x80);
+  EXPECT_EQ(rig.Statusword() & ~0x0200, 0x0040);  // SOD (bit 9 = NMT operational)
+  EXPECT_EQ(rig.Read(0x603F, 0), 0u);
+  rig.Run(milliseconds(10));
+  rig.Enable();
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x27)
+      << std::hex << rig.Read(0x603F, 0) << " " << rig.Read(0x2620, 0);
+}
+
+bool InFault(Rig& rig) { return (rig.Statusword() & 0x4F) == 0x08; }
+
+TEST(DriveFaults, LinkLost_Emcy7500FaultAndRecovery) {
+  Rig rig;
+  rig.Enable();
+  rig.axis().SetLinkUp(false);
+  rig.Run(milliseconds(5));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#0075110000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x7500u);
+  EXPECT_EQ(rig.Statusword(), 0x0208);
+  uint32_t abort = 0;
+  rig.Run(milliseconds(200));
+  (void)rig.Read(0x6064, 0, &abort);
+  EXPECT_EQ(abort, 0x06060000u);  // stale telemetry is never served
+  rig.Controlword(0x00);
+  rig.Controlword(0x80);
+  EXPECT_EQ(rig.Statusword(), 0x0208);  // still stale: reset refused
+  rig.axis().SetLinkUp(true);
+  rig.Run(milliseconds(10));
+  ExpectFaultRecovered(rig);
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::Contains("081#0000000000000000"));
+}
+
+TEST(DriveFaults, TelemetryStale_Emcy7500) {
+  Rig rig;
+  rig.axis().SetLinkUp(false);  // in Switch On Disabled: link-lost event + stale later
+  rig.Run(milliseconds(150));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#0075110000000000"));
+  EXPECT_EQ(rig.Statusword(), 0x0208);
+}
+
+TEST(DriveFaults, ChipReset_Emcy5000ReinitialisesAndRecovers) {
+  Rig rig;
+  rig.Enable();
+  rig.axis().InjectChipReset();
+  rig.Run(milliseconds(5));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#0050010000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x5000u);
+  EXPECT_EQ(rig.Statusword() & 0x4F, 0x08);
+  rig.Run(milliseconds(20));
+  EXPECT_TRUE(rig.drive().chip_initialized());
+  ExpectFaultRecovered(rig);
+}
+
+TEST(DriveFaults, CommandError_EmcyFF80AndRecovery) {
+  Rig rig;
+  rig.Enable();
+  rig.axis().InjectCommandError();
+  ASSERT_TRUE(rig.RunUntil([&] { return InFault(rig); }, milliseconds(100)));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#80FF810000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0xFF80u);
+  EXPECT_EQ(rig.Statusword(), 0x0208);
+  ExpectFaultRecovered(rig);
+}
+
+TEST(DriveFaults, ExcessivePositionError_Emcy8611AndRecovery) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6065, 0, 20, 4), 0u);  // LPES threshold 20 counts
+  rig.Run(milliseconds(5));
+  rig.Enable();
+  // A ramp the servo cannot follow within 20 counts.
+  EXPECT_EQ(rig.Write(0x6081, 0, 12000, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6083, 0, 1000000, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6084, 0, 1000000, 4), 0u);
+  EXPECT_EQ(rig.Write(0x607A, 0, 40960, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x08) != 0; }, milliseconds(2000)));
+  rig.Run(milliseconds(10));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#1186210000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x8611u);
+  EXPECT_EQ(rig.Statusword() & 0x4F, 0x08);
+  rig.Run(milliseconds(300));  // the motor coasts to a stop (output off)
+  ExpectFaultRecovered(rig);
+}
+
+TEST(DriveFaults, SoftwareLimit_TargetOutside_Fault8612NothingMoves) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x607D, 2, 1000, 4), 0u);
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 4096, 4), 0u);
+  rig.Controlword(0x1F);
+  rig.Run(milliseconds(50));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#1286210000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x8612u);
+  EXPECT_EQ(rig.Statusword(), 0x0208);
+  EXPECT_NEAR(rig.axis().axis().chip().real_position(), 0, 2);
+  ExpectFaultRecovered(rig);
+}
+
+TEST(DriveFaults, MasterHeartbeatLost_Option1_Fault8130) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x1016, 1, 0x007F0064, 4), 0u);  // node 0x7F, 100 ms
+  rig.Frame("77F#05");
+  rig.Enable();
+  rig.TakeEmcy();
+  rig.Run(milliseconds(150));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#3081110000000000"));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x8130u);
+  EXPECT_EQ(rig.Statusword() & 0x4F, 0x08);
+  rig.Frame("77F#05");  // the master is back
+  ExpectFaultRecovered(rig);
+}
+
+TEST(DriveFaults, MasterHeartbeatLost_Option2_DisableVoltageNoFault) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6007, 0, 2, 2), 0u);
+  EXPECT_EQ(rig.Write(0x1016, 1, 0x007F0064, 4), 0u);
+  rig.Frame("77F#05");
+  rig.Enable();
+  rig.Run(milliseconds(150));
+  EXPECT_EQ(rig.Statusword() & ~0x0200, 0x0040);  // Switch On Disabled, not Fault
+  EXPECT_EQ(rig.Read(0x603F, 0), 0u);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(Drive, NmtResetNode_DriveBackToDefaultsMotorOff) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  rig.Enable();
+  rig.Frame("000#8101");
+  rig.Run(milliseconds(20));
+  EXPECT_EQ(rig.Statusword(), 0x0040);  // pre-operational after the reset: bit 9 clear
+  EXPECT_EQ(rig.Read(0x6061, 0), 1u);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(Drive, Halt_StopsMoveBeforeTargetAndReportsTargetReached) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 409600, 4), 0u);  // 100 revolutions
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  rig.Run(milliseconds(200));
+  rig.Controlword(0x012F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  const int32_t stopped_at = rig.Position();
+  EXPECT_LT(stopped_at, 409600 / 2);
+  rig.Run(milliseconds(100));
+  EXPECT_NEAR(rig.Position(), stopped_at, 4);
+  EXPECT_EQ(rig.Statusword(), 0x0637);
+}
+
+TEST(Drive, QuickStop_Option2_StopsThenSwitchOnDisabled) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 409600, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  rig.Run(milliseconds(200));
+  rig.Controlword(0x000B);
+  EXPECT_EQ(rig.Statusword(), 0x0217);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.Statusword() == 0x0240; }));
+  const int32_t stopped_at = rig.Position();
+  EXPECT_LT(stopped_at, 409600 / 2);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(Drive, QuickStop_Option6_StaysInQuickStopThenTransition16) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x605A, 0, 6, 2), 0u);
+  rig.Enable();
+  rig.Controlword(0x0002);
+  rig.Run(milliseconds(50));
+  EXPECT_EQ(rig.Statusword(), 0x0217);
+  rig.Controlword(0x000F);
+  EXPECT_EQ(rig.Statusword(), 0x0237);
+}
+
+TEST(Drive, ProfileVelocity_RunsAtTargetThenStops) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Write(0x60FF, 0, 600, 4), 0u);
+  rig.Enable();
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  rig.Run(milliseconds(100));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 600, 20);
+  EXPECT_EQ(rig.Statusword() & 0x1400, 0x0400);  // at speed, not zero speed
+  EXPECT_EQ(rig.Write(0x60FF, 0, 0, 4), 0u);
+  rig.Run(milliseconds(2));
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x1000) != 0; }));
+  rig.Run(milliseconds(50));
+  const int32_t p = rig.Position();
+  rig.Run(milliseconds(100));
+  EXPECT_NEAR(rig.Position(), p, 4);
+}
+
+TEST(Drive, ProfileVelocity_HaltStopsAndReleaseResumes) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Write(0x60FF, 0, static_cast<uint32_t>(-300), 4), 0u);
+  rig.Enable();
+  rig.Run(milliseconds(300));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), -300, 20);
+  rig.Controlword(0x010F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  rig.Run(milliseconds(50));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 0, 10);
+  rig.Controlword(0x000F);
+  rig.Run(milliseconds(300));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), -300, 20);
+}
+
+TEST(Drive, Ros2Style_ModeSwitchWithHaltHeld_DoesNotMoveUntilHaltReleased) {
+  Rig rig;
+  rig.Controlword(0x0106);
+  rig.Controlword(0x010F);  // ros2_canopen keeps Halt set while no mode handler writes
+  rig.Run(milliseconds(20));
+  EXPECT_EQ(rig.Statusword(), 0x0637);  // halted and standing still
+  EXPECT_EQ(rig.Write(0x60FF, 0, 300, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 3u);
+  rig.Run(milliseconds(200));
+  EXPECT_NEAR(rig.Position(), 0, 4);
+  rig.Controlword(0x000F);
+  rig.Run(milliseconds(300));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 300, 20);
+}
+
+TEST(Drive, DisableOperation_Option1_SmoothStopThenMotorOff) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 409600, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  rig.Run(milliseconds(200));
+  rig.Controlword(0x07);  // transition 5 with 0x605C = 1
+  EXPECT_EQ(rig.Statusword(), 0x0233);
+  EXPECT_FALSE(rig.axis().axis().chip().output().motor_off);  // still ramping down
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.axis().axis().chip().output().motor_off; }));
+  EXPECT_LT(rig.Position(), 409600 / 2);
+}
+
+TEST(Drive, DiagnosticObjects_ServeRawChipStateAndLinkStatistics) {
+  Rig rig;
+  EXPECT_EQ(rig.Read(0x2620, 0), 0x80u);  // motor off, flags cleared by the initialisation
+  EXPECT_EQ(rig.Read(0x2621, 0) & 0x0100, 0x0100u);  // 8-bit output
+  EXPECT_LE(rig.Read(0x2622, 0), 3u);                // ms since the newest snapshot
+  EXPECT_EQ(rig.Read(0x2623, 1), 5u);                // the five initialisation batches
+  EXPECT_EQ(rig.Read(0x2623, 2), 0u);
+  EXPECT_GE(rig.Read(0x2623, 3), 9u);
+  EXPECT_EQ(rig.Read(0x60FB, 1), 1000u);
+  EXPECT_EQ(rig.Read(kObjIntegrationLimit, 0), 2000u);
+}
+
+TEST(Drive, Homing35_SetsPositionToHomeOffset) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 5000, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  EXPECT_EQ(rig.Write(0x6098, 0, 35, 1), 0u);
+  EXPECT_EQ(rig.Write(0x607C, 0, 0, 4), 0u);
+  EXPECT_EQ(rig.Statusword() & 0x3400, 0x0400);  // not started
+  rig.Controlword(0x1F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x3400) == 0x1400; }));
+  rig.Run(milliseconds(10));
+  EXPECT_NEAR(rig.Position(), 0, 2);
+  EXPECT_EQ(rig.Statusword(), 0x9637);  // referenced (bit 15), attained, reached
+}
+
+TEST(Drive, Homing34_IndexPulsePositive_IndexBecomesHomeOffset) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  EXPECT_EQ(rig.Write(0x6098, 0, 34, 1), 0u);
+  EXPECT_EQ(rig.Write(0x6099, 2, 100, 4), 0u);  // rpm
+  EXPECT_EQ(rig.Write(0x607C, 0, 500, 4), 0u);
+  rig.Enable();
+  rig.Controlword(0x1F);
+  EXPECT_EQ(rig.Statusword() & 0x3400, 0x0000);  // in progress
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x3400) == 0x1400; }));
+  rig.Run(milliseconds(300));  // the stop ramp ends past the index
+  const int32_t raw = static_cast<int32_t>(rig.Read(0x6063, 0));
+  // The simulated encoder's index is at count 0 of each turn: the first one ahead is 4096.
+  EXPECT_NEAR(raw - rig.Position(), 4096 - 500, 2);
+  EXPECT_GT(raw, 4096);
+  EXPECT_EQ(rig.Statusword() & 0x8000, 0x8000);
+}
+
+TEST(Drive, Homing37_WithOffset_PositionReadsOffset) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  EXPECT_EQ(rig.Write(0x607C, 0, 1000, 4), 0u);
+  rig.Enable();
+  rig.Controlword(0x1F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x3400) == 0x1400; }));
+  rig.Run(milliseconds(10));
+  EXPECT_NEAR(rig.Position(), 1000, 2);
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x6063, 0)), 0, 2);
+}
+
+TEST(DriveOd, NodeWithDriveRowsAndDefaultPdos_EdsPassesStrictChecker) {
+  protocol::canopen::NodeConfig nc;
+  nc.node_id = 1;
+  nc.rpdo = Drive::DefaultRpdos();
+  nc.tpdo = Drive::DefaultTpdos();
+  protocol::canopen::NodeCallbacks cb;
+  cb.send = [](const CanFrame&) {};
+  const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
+  auto node = Node::Create(nc, cb, parts);
+  ASSERT_TRUE(node.has_value());
+  (*node)->Start(kT0);
+  protocol::canopen::EdsDeviceInfo info;
+  info.file_name = "drive.eds";
+  info.description = "drive rows";
+  info.creation_time = "12:00PM";
+  info.creation_date = "12-14-2026";
+  info.created_by = "drive_test";
+  info.vendor_name = "test";
+  info.product_name = "test";
+  info.order_code = "test";
+  info.dummy_usage = 0xFC;
+  const auto overrides = protocol::canopen::DefaultOverridesFrom((*node)->od(), 1);
+  const std::string eds = protocol::canopen::GenerateEds(info, (*node)->od().entries(), overrides);
+  for (const auto& p : protocol::canopen::LintEds(eds))
+    ADD_FAILURE() << protocol::canopen::ToString(p);
+  EXPECT_NE(eds.find("[6041]"), std::string::npos);
+  EXPECT_NE(eds.find("[2623sub3]"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tvs::gateway

@@ -1,0 +1,112 @@
+#include "gateway/drive/sim_axis_backend.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <optional>
+
+#include "lm629/operations.h"
+
+namespace tvs::gateway {
+namespace {
+
+using std::chrono::milliseconds;
+using Reply = Result<lm629::BusReply, lm629::Lm629Error>;
+
+constexpr TimePoint kT0{};
+
+TEST(SimAxisBackend, Submit_CompletesOnlyAfterLinkAndBusTime) {
+  SimAxisBackend axis({}, kT0);
+  axis.AdvanceTo(kT0 + milliseconds(5));  // past the chip's 1 ms power-up reset
+  std::optional<Reply> got;
+  axis.Submit(lm629::MakeResetBatch(), [&](Reply r) { got = r; });
+  EXPECT_FALSE(got.has_value());  // never inside Submit
+  EXPECT_EQ(axis.pending(), 1u);
+  axis.AdvanceTo(kT0 + milliseconds(6));  // request arrived (1 ms), reset runs ~1 ms
+  EXPECT_FALSE(got.has_value());
+  axis.AdvanceTo(kT0 + milliseconds(9));
+  ASSERT_TRUE(got.has_value());
+  ASSERT_TRUE(got->has_value());
+  EXPECT_TRUE(lm629::CheckResetReply((*got)->bytes()).has_value());
+  EXPECT_EQ(axis.pending(), 0u);
+  EXPECT_EQ(axis.link_stats().batches_ok, 1u);
+}
+
+TEST(SimAxisBackend, Telemetry_EveryPeriodWithSampleTimeAndAge) {
+  SimAxisBackend axis({}, kT0);
+  EXPECT_FALSE(axis.telemetry().has_value());
+  EXPECT_EQ(axis.TelemetryAge(kT0), Duration::max());
+  axis.AdvanceTo(kT0 + milliseconds(10));
+  const auto t = axis.telemetry();
+  ASSERT_TRUE(t.has_value());
+  // Read every 2 ms from 2 ms on; the one read at 8 ms arrived 1 ms later (link latency).
+  EXPECT_EQ(t->sampled_at, kT0 + milliseconds(8));
+  EXPECT_EQ(t->sequence, 4u);
+  EXPECT_EQ(axis.TelemetryAge(kT0 + milliseconds(10)), milliseconds(2));
+  EXPECT_EQ(t->real_position_counts, 0);
+  EXPECT_NE(t->status & lm629::kStatusMotorOff, 0);  // powered up with the motor off
+}
+
+TEST(SimAxisBackend, LinkDown_BatchesFailLinkErrorAndTelemetryAges) {
+  SimAxisBackend axis({}, kT0);
+  std::vector<AxisEventKind> events;
+  axis.set_event_handler([&](AxisEventKind k, TimePoint) { events.push_back(k); });
+  axis.AdvanceTo(kT0 + milliseconds(10));
+  axis.SetLinkUp(false);
+  std::optional<Reply> got;
+  axis.Submit(lm629::MakeReadStatusBatch(), [&](Reply r) { got = r; });
+  axis.AdvanceTo(kT0 + milliseconds(100));
+  ASSERT_TRUE(got.has_value());
+  EXPECT_FALSE(got->has_value());
+  EXPECT_EQ(got->error(), lm629::Lm629Error::kLinkError);
+  EXPECT_EQ(axis.telemetry()->sampled_at, kT0 + milliseconds(8));
+  EXPECT_EQ(axis.TelemetryAge(kT0 + milliseconds(100)), milliseconds(92));
+  axis.SetLinkUp(true);
+  axis.AdvanceTo(kT0 + milliseconds(104));
+  EXPECT_THAT(events,
+              ::testing::ElementsAre(AxisEventKind::kLinkLost, AxisEventKind::kLinkRestored));
+  EXPECT_EQ(axis.telemetry()->sampled_at, kT0 + milliseconds(102));
+}
+
+TEST(SimAxisBackend, InjectChipReset_EmitsEventAndChipReadsResetStatus) {
+  SimAxisBackend axis({}, kT0);
+  std::vector<AxisEventKind> events;
+  axis.set_event_handler([&](AxisEventKind k, TimePoint) { events.push_back(k); });
+  axis.AdvanceTo(kT0 + milliseconds(10));
+  axis.InjectChipReset();
+  axis.AdvanceTo(kT0 + milliseconds(11));
+  EXPECT_THAT(events, ::testing::ElementsAre(AxisEventKind::kChipReset));
+  EXPECT_TRUE(axis.axis().chip().resetting());
+}
+
+TEST(SimAxisBackend, InjectCommandError_LatchesStatusBit1) {
+  SimAxisBackend axis({}, kT0);
+  axis.AdvanceTo(kT0 + milliseconds(5));
+  axis.InjectCommandError();
+  axis.AdvanceTo(kT0 + milliseconds(10));
+  EXPECT_NE(axis.telemetry()->status & lm629::kStatusCommandError, 0);
+}
+
+TEST(TelemetryBatch, DecodeReply_WrongLength_ProtocolError) {
+  const uint8_t reply[3] = {0, 0, 0};
+  const auto r = DecodeTelemetryReply(reply);
+  ASSERT_FALSE(r.has_value());
+  EXPECT_EQ(r.error(), lm629::Lm629Error::kProtocolError);
+}
+
+TEST(TelemetryBatch, DecodeReply_BigEndianFields) {
+  const uint8_t reply[15] = {
+      0x84, 0x04, 0x00, 0x00, 0x00, 0x10, 0x00, 0xFF, 0xFF, 0xFF, 0xFE, 0x00, 0x01, 0x80, 0x00};
+  const auto r = DecodeTelemetryReply(reply);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->status, 0x84);
+  EXPECT_EQ(r->signals, 0x0400);
+  EXPECT_EQ(r->real_position_counts, 0x1000);
+  EXPECT_EQ(r->desired_position_counts, -2);
+  EXPECT_EQ(r->desired_velocity_word, 0x18000);
+  EXPECT_EQ(MakeTelemetryBatch().reply_size(), 15u);
+}
+
+}  // namespace
+}  // namespace tvs::gateway
