@@ -8,6 +8,7 @@
 #include <fstream>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 #include "tests/support/subprocess.h"
 #include "tests/support/vcan.h"
@@ -228,34 +229,42 @@ TEST_F(GatewaydTest, MissingInterface_ExitsWithClearMessage) {
   EXPECT_NE(out.find("No such device (ENODEV)"), std::string::npos) << out;
 }
 
-// Every line of the README's cheat-sheet that says what it answers is run and checked, so
-// the sheet cannot rot: `cansend vcan0 601#...   # -> 581#...`.
+// Every cansend line of the README's cheat-sheet is run, in order, and each one that says
+// what it answers (`cansend vcan0 601#...   # -> 581#...`) is checked, so the sheet cannot
+// rot.
 TEST_F(GatewaydTest, ReadmeCheatSheet_LinesAnswerAsDocumented) {
   std::ifstream readme(std::string(GW_SOURCE_DIR) + "/README.md");
   std::stringstream text;
   text << readme.rdbuf();
   const std::regex line_re(
-      R"(cansend vcan0 ([0-9A-Fa-f]{3}#[0-9A-Fa-fR]*)\s+# -> ([0-9A-F]{3}#[0-9A-F]*))");
+      R"(cansend vcan0 ([0-9A-Fa-f]{3}#[0-9A-Fa-fR]*)(\s+# -> ([0-9A-F]{3}#[0-9A-F]*))?)");
   std::string s = text.str();
   int checked = 0;
-  // The sheet talks to node 1.
+  // The sheet talks to node 1, the simulated axis behind it.
   std::vector<std::string> argv = {std::string(GW_BIN_DIR) + "/tvs-gatewayd",
                                    "--can",
                                    kIface,
                                    "--node-id",
                                    "1",
                                    "--heartbeat-ms",
-                                   "0"};
+                                   "0",
+                                   "--backend",
+                                   "sim"};
   gw_ = std::make_unique<Subprocess>(argv, true);
   ASSERT_EQ(dump_.NextStartingWith("701#", 10s), "701#00");
   for (std::sregex_iterator it(s.begin(), s.end(), line_re), end; it != end; ++it) {
     const std::string request = (*it)[1];
-    const std::string answer = (*it)[2];
+    const std::string answer = (*it)[3];
     ASSERT_EQ(Cansend(kIface, request), 0) << request;
+    if (answer.empty()) {
+      // An unchecked line (NMT start, reset): let it take effect before the next one.
+      std::this_thread::sleep_for(500ms);
+      continue;
+    }
     EXPECT_EQ(dump_.NextStartingWith(answer.substr(0, 4), 5s), answer) << request;
     ++checked;
   }
-  EXPECT_GE(checked, 4) << "README cheat-sheet lost its checked lines";
+  EXPECT_GE(checked, 13) << "README cheat-sheet lost its checked lines";
 }
 
 }  // namespace
