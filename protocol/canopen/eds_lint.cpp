@@ -128,7 +128,10 @@ void Linter::Parse(std::string_view text) {
     text.remove_prefix(nl == std::string_view::npos ? text.size() : nl + 1);
     ++line_no;
     const std::string_view line = TrimRight(raw);
-    const std::string_view section_name = current != nullptr ? current->name : "";
+    // Both arms string_view: `current->name : ""` would build a temporary std::string and
+    // leave the view dangling (found by ASan).
+    const std::string_view section_name =
+        current != nullptr ? std::string_view(current->name) : std::string_view();
     if (line.empty())
       continue;
     if (IsBlank(line.front())) {
