@@ -1,32 +1,55 @@
 #!/bin/sh
-# Runs inside tools/vcan-vm (vcan0 exists): tvs-gatewayd as node 1, candump showing the bus,
-# and the lines a CANopen user types with cansend. Called by tools/demo.
+# Runs inside tools/vcan-vm (vcan0 exists): tvs-gatewayd as node 1 with the simulated LM629
+# axis (--backend sim), candump showing the bus, and the lines an EPOS user types with
+# cansend to move the axis one turn. Prints the final position and error. Called by tools/demo.
 set -eu
 bin=${1:?usage: vcan-demo.sh BUILD_BIN_DIR}
 log=/tmp/tvs-demo-candump.txt
 candump -t z -a vcan0 > "$log" &
 dump=$!
 sleep 0.3
-"$bin/tvs-gatewayd" --can vcan0 --node-id 1 --heartbeat-ms 500 &
+"$bin/tvs-gatewayd" --can vcan0 --node-id 1 --heartbeat-ms 1000 --backend sim &
 gw=$!
-sleep 0.5
+sleep 0.8
 say() { printf '\n# %s\n' "$*"; }
-send() { printf '$ cansend vcan0 %s\n' "$1"; cansend vcan0 "$1"; sleep 0.15; }
-say "SDO upload 0x1000 device type, 0x1018 identity, 0x1008 name (segmented)"
-send 601#4000100000000000
-send 601#4018100200000000
-send 601#4008100000000000
-send 601#6000000000000000
-send 601#7000000000000000
-send 601#6000000000000000
-send 601#7000000000000000
-say "SDO upload of an object that does not exist: abort 0x06020000"
-send 601#4099990000000000
-say "NMT start node 1: the heartbeat changes from 7F (pre-operational) to 05 (operational)"
-send 000#0101
-sleep 1.2
+send() { printf '$ cansend vcan0 %-20s  # %s\n' "$1" "$2"; cansend vcan0 "$1"; sleep 0.2; }
+# Reads a 32-bit object of node 1 over SDO; prints it as a signed decimal.
+read_i32() {
+  candump -n 1 -T 3000 vcan0,581:7FF > /tmp/tvs-demo-answer.txt &
+  c=$!
+  sleep 0.2
+  cansend vcan0 "601#40$1"
+  wait "$c" || true
+  bytes=$(sed -n 's/.*\] *43 .. .. .. \(..\) \(..\) \(..\) \(..\).*/\4\3\2\1/p' /tmp/tvs-demo-answer.txt)
+  v=$((0x${bytes:-0}))
+  [ "$v" -ge 2147483648 ] && v=$((v - 4294967296))
+  echo "$v"
+}
+say "identity: SDO upload of 0x1000 (device type 0x00020192 = CiA 402 drive)"
+send 601#4000100000000000 "0x1000 device type"
+say "NMT start, then the EPOS sequence: profile position mode, velocity, acceleration, target"
+send 000#0101 "NMT start node 1"
+send 601#2F60600001000000 "0x6060 modes of operation = 1 (profile position)"
+send 601#2381600064000000 "0x6081 profile velocity = 100 rpm"
+send 601#23836000E8030000 "0x6083 profile acceleration = 1000 rpm/s"
+send 601#237A600000100000 "0x607A target position = 4096 increments (one turn)"
+say "controlword: shutdown, switch on + enable, new set-point, then wait for target reached"
+send 601#2B40600006000000 "0x6040 = 0x06 shutdown"
+send 601#2B4060000F000000 "0x6040 = 0x0F switch on + enable operation"
+send 601#2B4060001F000000 "0x6040 = 0x1F new set-point (bit 4)"
+send 601#2B4060000F000000 "0x6040 = 0x0F"
+i=0
+while [ $i -lt 100 ] && ! grep -q ' 181 .* 37 06' "$log"; do sleep 0.2; i=$((i + 1)); done
+position=$(read_i32 64600000000000)
 kill -TERM "$gw"; wait "$gw" || true
 kill "$dump" 2>/dev/null || true
 sleep 0.2
-say "candump -t z -a vcan0 (time since start, data, ASCII)"
+say "candump -t z -a vcan0 (time since start; 181 = TPDO1 statusword, 281 = TPDO2 status + position)"
 cat "$log"
+echo
+if grep -q ' 181 .* 37 06' "$log"; then
+  echo "demo: statusword 0x0637: target reached (bit 10) after set-point acknowledge (bit 12)"
+else
+  echo "demo: target reached did not appear"
+fi
+echo "demo: final position 0x6064 = $position increments, target 4096, error $((position - 4096)) counts"
