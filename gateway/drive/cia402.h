@@ -9,6 +9,8 @@
 #include <cstdint>
 #include <string_view>
 
+#include "protocol/canopen/cia402_bits.h"
+
 namespace tvs::gateway {
 
 enum class PowerState : uint8_t {
@@ -37,33 +39,31 @@ enum class Cia402Command : uint8_t {
 
 Cia402Command DecodeControlword(uint16_t controlword);
 
-// Controlword bits (reference §2.2).
-inline constexpr uint16_t kCwSwitchOn = 0x0001;
-inline constexpr uint16_t kCwEnableVoltage = 0x0002;
-inline constexpr uint16_t kCwQuickStop = 0x0004;  // active low
-inline constexpr uint16_t kCwEnableOperation = 0x0008;
-inline constexpr uint16_t kCwNewSetPoint = 0x0010;        // PPM bit 4; HMM: homing start
-inline constexpr uint16_t kCwChangeImmediately = 0x0020;  // PPM bit 5
-inline constexpr uint16_t kCwRelative = 0x0040;           // PPM bit 6
-inline constexpr uint16_t kCwFaultReset = 0x0080;
-inline constexpr uint16_t kCwHalt = 0x0100;
-
-// Statusword bits (reference §2.3).
-inline constexpr uint16_t kSwReadyToSwitchOn = 0x0001;
-inline constexpr uint16_t kSwSwitchedOn = 0x0002;
-inline constexpr uint16_t kSwOperationEnabled = 0x0004;
-inline constexpr uint16_t kSwFault = 0x0008;
-inline constexpr uint16_t kSwVoltageEnabled = 0x0010;
-inline constexpr uint16_t kSwQuickStop = 0x0020;  // 1 = NOT in quick stop
-inline constexpr uint16_t kSwSwitchOnDisabled = 0x0040;
-inline constexpr uint16_t kSwWarning = 0x0080;
-inline constexpr uint16_t kSwRemote = 0x0200;
-inline constexpr uint16_t kSwTargetReached = 0x0400;
-inline constexpr uint16_t kSwInternalLimit = 0x0800;
-inline constexpr uint16_t kSwSetPointAck = 0x1000;     // PPM; PVM speed = 0; HMM homing attained
-inline constexpr uint16_t kSwFollowingError = 0x2000;  // PPM; HMM homing error
-inline constexpr uint16_t kSwManufacturer14 = 0x4000;
-inline constexpr uint16_t kSwManufacturer15 = 0x8000;  // here: position referenced to home
+// Controlword and statusword bits: protocol/canopen/cia402_bits.h (shared with tvsctl).
+using protocol::canopen::kCwChangeImmediately;
+using protocol::canopen::kCwEnableOperation;
+using protocol::canopen::kCwEnableVoltage;
+using protocol::canopen::kCwFaultReset;
+using protocol::canopen::kCwHalt;
+using protocol::canopen::kCwNewSetPoint;
+using protocol::canopen::kCwQuickStop;
+using protocol::canopen::kCwRelative;
+using protocol::canopen::kCwSwitchOn;
+using protocol::canopen::kSwFault;
+using protocol::canopen::kSwFollowingError;
+using protocol::canopen::kSwInternalLimit;
+using protocol::canopen::kSwManufacturer14;
+using protocol::canopen::kSwManufacturer15;
+using protocol::canopen::kSwOperationEnabled;
+using protocol::canopen::kSwQuickStop;
+using protocol::canopen::kSwReadyToSwitchOn;
+using protocol::canopen::kSwRemote;
+using protocol::canopen::kSwSetPointAck;
+using protocol::canopen::kSwSwitchedOn;
+using protocol::canopen::kSwSwitchOnDisabled;
+using protocol::canopen::kSwTargetReached;
+using protocol::canopen::kSwVoltageEnabled;
+using protocol::canopen::kSwWarning;
 
 /// The state bits (0-6) of `s`. Choice (docs/cia402.md): bit 4 "voltage enabled" is set
 /// wherever the LM629 output stage may drive the motor: Switched On, Operation Enabled, Quick

@@ -8,6 +8,8 @@
 #include <string>
 #include <string_view>
 
+#include "protocol/canopen/cia402_bits.h"
+
 namespace tvs::tvsctl {
 
 enum class Cia402State : uint8_t {
@@ -22,20 +24,21 @@ enum class Cia402State : uint8_t {
   kUnknown,  // a bit pattern no state has (e.g. 0x0001)
 };
 
-// Statusword bits (reference §2.3).
-inline constexpr uint16_t kSwReadyToSwitchOn = 0x0001;
-inline constexpr uint16_t kSwSwitchedOn = 0x0002;
-inline constexpr uint16_t kSwOperationEnabled = 0x0004;
-inline constexpr uint16_t kSwFault = 0x0008;
-inline constexpr uint16_t kSwVoltageEnabled = 0x0010;
-inline constexpr uint16_t kSwQuickStop = 0x0020;  // 1 = NOT in quick stop
-inline constexpr uint16_t kSwSwitchOnDisabled = 0x0040;
-inline constexpr uint16_t kSwWarning = 0x0080;
-inline constexpr uint16_t kSwRemote = 0x0200;
-inline constexpr uint16_t kSwTargetReached = 0x0400;
-inline constexpr uint16_t kSwInternalLimit = 0x0800;
-inline constexpr uint16_t kSwBit12 = 0x1000;  // PPM set-point ack; PVM speed 0; HMM attained
-inline constexpr uint16_t kSwBit13 = 0x2000;  // PPM following error; HMM homing error
+// Statusword bits: protocol/canopen/cia402_bits.h (shared with the drive).
+using protocol::canopen::kSwFault;
+using protocol::canopen::kSwInternalLimit;
+using protocol::canopen::kSwOperationEnabled;
+using protocol::canopen::kSwQuickStop;
+using protocol::canopen::kSwReadyToSwitchOn;
+using protocol::canopen::kSwRemote;
+using protocol::canopen::kSwSwitchedOn;
+using protocol::canopen::kSwSwitchOnDisabled;
+using protocol::canopen::kSwTargetReached;
+using protocol::canopen::kSwVoltageEnabled;
+using protocol::canopen::kSwWarning;
+inline constexpr uint16_t kSwBit12 =
+    protocol::canopen::kSwSetPointAck;  // PVM speed 0; HMM attained
+inline constexpr uint16_t kSwBit13 = protocol::canopen::kSwFollowingError;  // HMM homing error
 
 // Controlword values and bits (reference §2.1-2.2).
 inline constexpr uint16_t kCwDisableVoltage = 0x0000;
