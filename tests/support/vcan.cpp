@@ -38,6 +38,22 @@ std::string Candump::NextFrame(std::chrono::milliseconds timeout) {
   return NextFrame(nullptr, timeout);
 }
 
+bool Candump::WaitFor(const std::string& frame, std::chrono::milliseconds timeout) {
+  const std::string_view id = std::string_view(frame).substr(0, frame.find('#') + 1);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0)
+      return false;
+    const std::string got = NextStartingWith(id, left);
+    if (got.empty())
+      return false;
+    if (got == frame)
+      return true;
+  }
+}
+
 std::string Candump::NextStartingWith(std::string_view prefix,
                                       std::chrono::milliseconds timeout,
                                       double* timestamp_s) {

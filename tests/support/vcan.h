@@ -23,6 +23,9 @@ class Candump {
   /// Like NextFrame, with candump's receive timestamp in seconds (0 at timeout).
   std::string NextFrame(double* timestamp_s, std::chrono::milliseconds timeout);
   /// Skips frames until one starts with `prefix` (e.g. "585#"); "" at timeout.
+  /// Skips frames until exactly `frame` appears (e.g. "705#04" after heartbeats that were
+  /// already on the bus); true if it did within `timeout`.
+  bool WaitFor(const std::string& frame, std::chrono::milliseconds timeout);
   std::string NextStartingWith(std::string_view prefix,
                                std::chrono::milliseconds timeout = std::chrono::seconds(5),
                                double* timestamp_s = nullptr);

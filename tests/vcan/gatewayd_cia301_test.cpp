@@ -46,18 +46,6 @@ class GatewaydTest : public ::testing::Test {
     return dump_.NextStartingWith("585#", 5s);
   }
 
-  // Skips frames until exactly `frame` appears (heartbeats already on the bus may precede
-  // the one that reports a state change).
-  std::string WaitFor(const std::string& frame, std::chrono::milliseconds timeout = 2s) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < deadline) {
-      const std::string got = dump_.NextStartingWith(frame.substr(0, 4), 500ms);
-      if (got == frame)
-        return got;
-    }
-    return "";
-  }
-
   Candump dump_{kIface};
   std::unique_ptr<Subprocess> gw_;
 };
@@ -123,16 +111,16 @@ TEST_F(GatewaydTest, Nmt_StartStopPreopAndReset) {
   ASSERT_EQ(Cansend(kIface, "000#0105"), 0);  // start node 5
   // Heartbeat off: ask the state through 0x1017 = 50 ms for a moment.
   EXPECT_EQ(Sdo("2B17100032000000"), "585#6017100000000000");
-  EXPECT_EQ(WaitFor("705#05"), "705#05");
+  EXPECT_TRUE(dump_.WaitFor("705#05", 2s));
   ASSERT_EQ(Cansend(kIface, "000#0205"), 0);  // stop
-  EXPECT_EQ(WaitFor("705#04"), "705#04");
+  EXPECT_TRUE(dump_.WaitFor("705#04", 2s));
   // Stopped: SDO is not served.
   ASSERT_EQ(Cansend(kIface, "605#4000100000000000"), 0);
   EXPECT_EQ(dump_.NextStartingWith("585#", 500ms), "");
   ASSERT_EQ(Cansend(kIface, "000#8005"), 0);  // enter pre-operational
-  EXPECT_EQ(WaitFor("705#7F"), "705#7F");
+  EXPECT_TRUE(dump_.WaitFor("705#7F", 2s));
   ASSERT_EQ(Cansend(kIface, "000#8100"), 0);  // reset node (broadcast)
-  EXPECT_EQ(WaitFor("705#00"), "705#00");     // boot-up again
+  EXPECT_TRUE(dump_.WaitFor("705#00", 2s));   // boot-up again
   // Reset node restored 0x1017 to its default (0 here): no heartbeat follows.
   EXPECT_EQ(Sdo("4017100000000000"), "585#4B17100000000000");
 }
