@@ -40,8 +40,48 @@ class DcMotor {
     double angle_rad() const { return x(2); }
   };
 
+  /// The exact ZOH of one (step size, series resistance) pair: x⁺ = Φ·x + Γ·[v, T_load].
+  struct Zoh {
+    double dt_s = 0.0;  // 0 = unused cache slot
+    double series_Ohm = 0.0;
+    Eigen::Matrix3d phi;
+    Eigen::Matrix<double, 3, 2> gamma;  // columns: voltage input, load-torque input
+    double locked_decay = 0.0;          // exp(−dt·(R + series)/L) for StepLocked
+  };
+
   DcMotor();
   explicit DcMotor(const Params& params);
+
+  /// The cached discretisation for (dt_s, series_Ohm), computed on first use. The reference
+  /// stays valid only until the next lookup of another pair (the cache is small): the plant
+  /// copies the few it needs per sample size (Plant::Step's hot path looks nothing up).
+  const Zoh& Discretised(double dt_s, double series_Ohm) { return Lookup(dt_s, series_Ohm); }
+
+  /// For an input that ramps linearly over ramp_s, u(τ) = u0 + (u1 − u0)·τ/ramp_s (first-order
+  /// hold), the state at t_s is x(t) = Φ(t)·x0 + Γ(t)·u0 + R(t)·(u1 − u0); this returns R(t_s)
+  /// (columns: voltage, load torque), by van Loan's block exponential. Not cached: the plant
+  /// computes it once per sample size. The plant's slip path ramps the friction torque with it.
+  Eigen::Matrix<double, 3, 2> RampGamma(double t_s, double ramp_s, double series_Ohm) const;
+
+  // The hot-path forms of Step / StepLocked / VoltageToReachCurrent with the discretisation
+  // passed in (d must be Discretised(dt, series) of this motor). Same arithmetic, so the
+  // same results to the last bit.
+  void StepWith(const Zoh& d, double source_V, double load_Nm) {
+    const Eigen::Vector2d u(source_V, load_Nm);
+    state_.x = d.phi * state_.x + d.gamma * u;
+  }
+  void StepLockedWith(const Zoh& d, double source_V) {
+    const double a = d.locked_decay;
+    state_.x(0) =
+        state_.x(0) * a + (source_V / (params_.resistance_Ohm + d.series_Ohm)) * (1.0 - a);
+    state_.x(1) = 0.0;
+  }
+  /// d must have series_Ohm = 0.
+  double VoltageToReachCurrentWith(const Zoh& d, double target_current_A, double load_Nm) const {
+    // Γ(0,0) = ∫ Φ(0,0) dt / L > 0 for dt > 0, so the division is safe.
+    return (target_current_A - d.phi.row(0).dot(state_.x) - d.gamma(0, 1) * load_Nm) /
+           d.gamma(0, 0);
+  }
 
   /// Advances the state by dt_s with the terminal voltage and the load torque held constant
   /// over the step (ZOH). Exact for the linear model for any dt_s, so no internal sub-steps are
@@ -80,18 +120,11 @@ class DcMotor {
   static constexpr int kCacheSize = 6;
 
  private:
-  struct Discretisation {
-    double dt_s = 0.0;  // 0 = unused slot
-    double series_Ohm = 0.0;
-    Eigen::Matrix3d phi;
-    Eigen::Matrix<double, 3, 2> gamma;  // columns: voltage input, load-torque input
-    double locked_decay = 0.0;          // exp(−dt·(R + series)/L) for StepLocked
-  };
-  const Discretisation& Lookup(double dt_s, double series_Ohm);
+  const Zoh& Lookup(double dt_s, double series_Ohm);
 
   Params params_;
   State state_;
-  std::array<Discretisation, kCacheSize> cache_{};
+  std::array<Zoh, kCacheSize> cache_{};
   int next_slot_ = 0;
   int last_hit_ = 0;
   int discretisation_count_ = 0;

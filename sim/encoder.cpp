@@ -14,20 +14,29 @@ int64_t FloorDiv(int64_t a, int64_t b) {
   return (a % b != 0 && a < 0) ? q - 1 : q;
 }
 
+// floor() for |u| < 2^63 without the libm call std::floor is at -O2 on baseline x86-64 (no
+// SSE4.1 roundsd). Truncation rounds toward zero; step down once for negative non-integers.
+int64_t FloorToInt64(double u) {
+  const auto t = static_cast<int64_t>(u);
+  return static_cast<double>(t) > u ? t - 1 : t;
+}
+
 }  // namespace
 
 Encoder::Encoder() : Encoder(Params{}) {}
 
 Encoder::Encoder(const Params& params, double angle_rad)
-    : params_(params), rng_(params.noise_seed) {
+    : params_(params),
+      counts_per_rad_(4 * params.lines_per_rev / (2.0 * std::numbers::pi)),
+      noise_free_(params.noise_std_counts <= 0.0),
+      rng_(params.noise_seed) {
   GW_CHECK(params_.lines_per_rev > 0);
   GW_CHECK(params_.index_count >= 0 && params_.index_count < counts_per_rev());
   Reset(angle_rad);
 }
 
 int64_t Encoder::CountsAt(double angle_rad) const {
-  return static_cast<int64_t>(
-      std::floor(angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi))));
+  return FloorToInt64(angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi)));
 }
 
 int64_t Encoder::NoisyCounts(double angle_rad) {
@@ -41,16 +50,17 @@ int64_t Encoder::NoisyCounts(double angle_rad) {
   const double n = std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
   const double counts =
       angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi)) + n * params_.noise_std_counts;
-  return static_cast<int64_t>(std::floor(counts));
+  return FloorToInt64(counts);
 }
 
-Encoder::Reading Encoder::Update(double angle_rad) {
+Encoder::Reading Encoder::UpdateCountChanged(double angle_rad) {
   const int64_t previous = count_;
   count_ = NoisyCounts(angle_rad);
+  count_low_ = static_cast<double>(count_);
   Reading reading;
   reading.counts = counts();
   if (count_ == previous) {
-    return reading;  // the common case at 256 µs / 32 µs
+    return reading;  // with noise, or an angle exactly on a boundary
   }
   const int64_t n = counts_per_rev();
   if (count_ < index_below_ || count_ >= index_below_ + n) {
@@ -79,6 +89,7 @@ void Encoder::RecomputeIndexBelow() {
 
 void Encoder::Reset(double angle_rad) {
   count_ = CountsAt(angle_rad);
+  count_low_ = static_cast<double>(count_);
   RecomputeIndexBelow();
 }
 

@@ -44,7 +44,17 @@ class Encoder {
   /// the previous and this count. The index is found arithmetically from the two counts, so
   /// any step size works (motion reversing between two updates is not seen, as on hardware
   /// sampled that slowly).
-  Reading Update(double angle_rad);
+  /// Inline fast case: without noise, an angle inside the present count is a multiply and two
+  /// compares (u ∈ [count, count + 1) ⇔ floor(u) = count, exact in double for |count| < 2^52).
+  Reading Update(double angle_rad) {
+    if (noise_free_) {
+      const double u = angle_rad * counts_per_rad_;
+      if (u >= count_low_ && u < count_low_ + 1.0) {
+        return Reading{counts(), std::nullopt};
+      }
+    }
+    return UpdateCountChanged(angle_rad);
+  }
 
   /// Puts the encoder at `angle_rad` without reporting an index.
   void Reset(double angle_rad);
@@ -53,6 +63,7 @@ class Encoder {
 
  private:
   int64_t NoisyCounts(double angle_rad);
+  Reading UpdateCountChanged(double angle_rad);
 
   // Largest index state (index_count + k·n) ≤ count_. Kept up to date so that Update() needs
   // no 64-bit division unless a whole revolution boundary is crossed (the hot path).
@@ -61,6 +72,9 @@ class Encoder {
   Params params_;
   int64_t count_ = 0;
   int64_t index_below_ = 0;
+  double count_low_ = 0.0;  // count_ as a double (kept in step with count_)
+  double counts_per_rad_ = 0.0;
+  bool noise_free_ = true;
   std::mt19937_64 rng_;
 };
 

@@ -8,6 +8,8 @@
 // lets the shaft creep under any torque. Karnopp holds the shaft exactly and costs one compare.
 #pragma once
 
+#include <cmath>
+
 namespace tvs::sim {
 
 class Friction {
@@ -43,7 +45,19 @@ class Friction {
   explicit Friction(const Params& params);
 
   /// Static Stribeck map [T_C + (T_S − T_C)·exp(−(|ω|/ω_s)^δ)]·sgn(ω); 0 at ω = 0.
-  double SlipTorque(double speed_rad_per_s) const;
+  double SlipTorque(double speed_rad_per_s) const {
+    if (speed_rad_per_s == 0.0) {
+      return 0.0;
+    }
+    const Params& p = params_;
+    const double x = std::abs(speed_rad_per_s) / p.stribeck_speed_rad_per_s;
+    const double shape = p.stribeck_exponent == 2.0 ? x * x : std::pow(x, p.stribeck_exponent);
+    // Past shape 36 the Stribeck excess is below 2e−16 of itself: skip the exp (hot path).
+    const double magnitude = shape > 36.0
+                                 ? p.coulomb_Nm
+                                 : p.coulomb_Nm + (p.static_Nm - p.coulomb_Nm) * std::exp(-shape);
+    return speed_rad_per_s > 0.0 ? magnitude : -magnitude;
+  }
 
   /// Karnopp decision for a sub-step that starts at `speed_rad_per_s` with `drive_Nm`
   /// (motor torque minus external load) acting on the shaft:
@@ -52,7 +66,17 @@ class Friction {
   /// - otherwise slip: torque = SlipTorque(ω).
   /// The caller must also stop the shaft at ω = 0 if ω changes sign within a slipping
   /// sub-step: friction alone never reverses the motion.
-  Decision Evaluate(double speed_rad_per_s, double drive_Nm) const;
+  /// Inline: it runs once per plant sub-step.
+  Decision Evaluate(double speed_rad_per_s, double drive_Nm) const {
+    const Params& p = params_;
+    if (std::abs(speed_rad_per_s) < p.stick_band_rad_per_s) {
+      if (std::abs(drive_Nm) <= p.static_Nm) {
+        return {true, drive_Nm};
+      }
+      return {false, drive_Nm > 0.0 ? p.static_Nm : -p.static_Nm};
+    }
+    return {false, SlipTorque(speed_rad_per_s)};
+  }
 
   const Params& params() const { return params_; }
 

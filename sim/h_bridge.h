@@ -15,6 +15,7 @@
 // freewheel diodes, discontinuous conduction) is NOT modelled for PWM.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 namespace tvs::sim {
@@ -75,15 +76,43 @@ class HBridge {
   /// sign (the sink pair shorts the motor for the whole period).
   /// Motor off: i ≠ 0 → −sgn(i)·(Vs + 2·VF), kDiodeDecay (the caller stops i at zero);
   /// i = 0 → the back-EMF itself (no current flows), kOpen.
-  Output Drive(const PwmInput& pwm, double current_A, double back_emf_V) const;
+  /// Inline: it runs once per plant sub-step.
+  Output Drive(const PwmInput& pwm, double current_A, double back_emf_V) const {
+    const Params& p = params_;
+    const double diode_V = p.supply_V + 2.0 * p.diode_forward_V;
+    if (pwm.motor_off) {
+      if (current_A > 0.0) {
+        return {-diode_V, 0.0, Conduction::kDiodeDecay};
+      }
+      if (current_A < 0.0) {
+        return {diode_V, 0.0, Conduction::kDiodeDecay};
+      }
+      return {back_emf_V, 0.0, Conduction::kOpen};
+    }
+    const double s = pwm.negative ? -1.0 : 1.0;
+    const double duty = Duty(pwm);
+    if (duty == 0.0) {
+      // No on-time: the sink pair shorts the motor for the whole period, whatever the sign pin
+      // and the current's direction, so −Rb·i is exact (no held source).
+      return {0.0, p.drop_slope_Ohm, Conduction::kDriven};
+    }
+    if (s * current_A >= 0.0) {
+      return {duty * s * (p.supply_V - p.drop_offset_V), p.drop_slope_Ohm, Conduction::kDriven};
+    }
+    return {
+        duty * s * diode_V - (1.0 - duty) * p.drop_slope_Ohm * current_A, 0.0, Conduction::kDriven};
+  }
 
   /// Duty cycle 0..1 that `pwm` commands (0 when the motor is off).
-  double Duty(const PwmInput& pwm) const;
+  double Duty(const PwmInput& pwm) const { return pwm.motor_off ? 0.0 : duty_[pwm.magnitude]; }
 
   const Params& params() const { return params_; }
 
  private:
   Params params_;
+  // Duty per magnitude, min(magnitude, pwm_levels) / pwm_levels, computed once (the division
+  // was on the plant's per-sub-step path).
+  std::array<double, 256> duty_{};
 };
 
 }  // namespace tvs::sim

@@ -20,7 +20,16 @@ gw_add_gtest(sim_plant_test
     friction_test.cpp
     h_bridge_test.cpp
     plant_params_test.cpp
+    plant_reference.cpp
     plant_test.cpp
   LIBS gw_sim_plant)
 target_compile_definitions(sim_plant_test PRIVATE
   GW_SIM_DEFAULT_PARAMS_TOML="${CMAKE_CURRENT_SOURCE_DIR}/dcx22l.toml")
+
+# The slip path against a 256-sub-step reference on the LM629's hunting workload: needs the
+# chip and driver (gw_sim_axis, defined in tools.cmake; CMake resolves the name at generate).
+gw_add_gtest(sim_plant_hunting_test
+  SOURCES
+    plant_hunting_test.cpp
+    plant_reference.cpp
+  LIBS gw_sim_axis)

@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <vector>
+
+#include "sim/plant_reference.h"
 
 namespace tvs::sim {
 namespace {
@@ -184,6 +187,7 @@ TEST(Plant, WholeSampleFastPath_AgreesWithSubSteppedModel) {
   PlantParams slow_params;
   slow_params.whole_sample_fast_path = false;
   Plant fast;
+  fast.set_slip_path(false);  // the exact fast path only (the slip path: PlantSlipPath test)
   Plant slow(slow_params);
   double max_angle_diff = 0.0, max_speed_diff = 0.0, max_current_diff = 0.0;
   for (int k = 0; k < 1400; ++k) {
@@ -223,6 +227,53 @@ TEST(Plant, WholeSampleFastPath_HeldByStiction_IdenticalToSubSteps) {
   EXPECT_NEAR(fast.current_A(), slow.current_A(), 1e-15);
   EXPECT_EQ(fast.angle_rad(), 0.0);
   EXPECT_TRUE(fast.stuck());
+}
+
+// A PWM sequence that makes the plant hunt the way the LM629's PI loop does after a move
+// (sim-bench BM_Axis_ClosedLoopMoves): a PI loop on the encoder count (kp = 1000, ki = 50,
+// output / 256 as the chip's top byte) moves 20 counts and then dithers across one count
+// boundary at ±1..6 PWM levels, the shaft slipping in the Stribeck region and reversing.
+// Recorded once on the reference plant, then replayed open loop into every plant compared
+// (closed loop, round-off differences would be amplified by the count quantisation).
+std::vector<PwmInput> HuntingPwm(int samples) {
+  ReferencePlant plant;
+  std::vector<PwmInput> pwm;
+  int64_t integral = 0;
+  int32_t counts = 0;
+  for (int k = 0; k < samples; ++k) {
+    const int32_t error = 20 - counts;
+    integral = std::clamp<int64_t>(integral + error, -2000, 2000);
+    const int64_t u = std::clamp<int64_t>((1000 * error + 50 * integral) / 256, -127, 127);
+    pwm.push_back(Pwm(static_cast<int>(u)));
+    counts = plant.Step(kSample_s, pwm.back()).encoder_counts;
+  }
+  return pwm;
+}
+
+TEST(Plant, OptimisedPath_SlipPathOff_BitIdenticalToReferenceImplementation) {
+  // The inlined/precomputed sub-steps, the integer floor and the encoder's fast compare
+  // change no arithmetic: with the (inexact) slip path off, Plant equals the implementation
+  // it replaced (sim/plant_reference.cpp) to the last bit, fast path on and off.
+  const std::vector<PwmInput> pwm = HuntingPwm(4000);
+  for (const bool fast : {true, false}) {
+    PlantParams p;
+    p.whole_sample_fast_path = fast;
+    Plant plant(p);
+    plant.set_slip_path(false);
+    ReferencePlant reference(p);
+    for (size_t k = 0; k < pwm.size(); ++k) {
+      const PlantOutput a = plant.Step(kSample_s, pwm[k]);
+      const PlantOutput b = reference.Step(kSample_s, pwm[k]);
+      ASSERT_EQ(a.encoder_counts, b.encoder_counts) << k;
+      ASSERT_EQ(a.index_counts, b.index_counts) << k;
+      ASSERT_EQ(plant.angle_rad(), reference.angle_rad()) << k;
+      ASSERT_EQ(plant.speed_rad_per_s(), reference.speed_rad_per_s()) << k;
+      ASSERT_EQ(plant.current_A(), reference.current_A()) << k;
+      ASSERT_EQ(plant.voltage_V(), reference.voltage_V()) << k;
+      ASSERT_EQ(plant.stuck(), reference.stuck()) << k;
+    }
+    EXPECT_EQ(plant.whole_sample_steps(), reference.whole_sample_steps());
+  }
 }
 
 TEST(Plant, FrictionSpread_AppliedOnceAndReproducible) {

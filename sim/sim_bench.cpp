@@ -2,6 +2,8 @@
 // One benchmark iteration = one 256 µs LM629 sample. Counters:
 //   realtime_factor  simulated seconds per CPU second (target ≥ 10,000)
 //   ns_per_sample    CPU ns per sample (10,000× real time = 25.6 ns)
+// The axis benchmarks run twice: /0 with the plant's slip path off (the sub-stepped model it
+// replaces, Plant::set_slip_path), /1 with it on (the default), for before/after in one run.
 // CPU time, not wall time, because the build machines are shared and loaded.
 #include <benchmark/benchmark.h>
 
@@ -28,12 +30,22 @@ void SetCounters(benchmark::State& state) {
       benchmark::Counter(samples * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
+// fast_path_share: samples on the plant's exact whole-sample path; slip_share: samples that
+// used a slip segment (Plant::set_slip_path). The rest is sub-stepped throughout.
+void SetPlantCounters(benchmark::State& state, const SimAxis& axis) {
+  const double samples = static_cast<double>(axis.chip().samples());
+  state.counters["fast_path_share"] =
+      static_cast<double>(axis.plant().whole_sample_steps()) / samples;
+  state.counters["slip_share"] = static_cast<double>(axis.plant().slip_sample_steps()) / samples;
+}
+
 // The experiment's workload: the PI(D) filter of the trajectory runs, moves of ±1 rev at the
 // physically consistent 3900 rev/s² and 27 rev/s, a new move every 0.5 s (2048 samples), so
 // the axis accelerates, cruises, brakes, settles and sits in stiction in realistic shares.
 // The host transactions of each move (through the real driver) are included.
 void BM_Axis_ClosedLoopMoves(benchmark::State& state) {
   SimAxis axis;
+  axis.plant().set_slip_path(state.range(0) != 0);
   tvs::lm629::Lm629Driver driver(axis.port());
   if (!driver.Reset().has_value()) {
     state.SkipWithError("driver reset failed");
@@ -62,14 +74,14 @@ void BM_Axis_ClosedLoopMoves(benchmark::State& state) {
   }
   benchmark::DoNotOptimize(axis.plant().angle_rad());
   SetCounters(state);
-  state.counters["fast_path_share"] = static_cast<double>(axis.plant().whole_sample_steps()) /
-                                      static_cast<double>(axis.chip().samples());
+  SetPlantCounters(state, axis);
 }
-BENCHMARK(BM_Axis_ClosedLoopMoves);
+BENCHMARK(BM_Axis_ClosedLoopMoves)->Arg(0)->Arg(1);
 
 // The P step baseline's workload: kp = 40, steps of ±90°, one every 0.25 s.
 void BM_Axis_StepResponse(benchmark::State& state) {
   SimAxis axis;
+  axis.plant().set_slip_path(state.range(0) != 0);
   tvs::lm629::Lm629Driver driver(axis.port());
   if (!driver.Reset().has_value()) {
     state.SkipWithError("driver reset failed");
@@ -89,15 +101,15 @@ void BM_Axis_StepResponse(benchmark::State& state) {
   }
   benchmark::DoNotOptimize(axis.plant().angle_rad());
   SetCounters(state);
-  state.counters["fast_path_share"] = static_cast<double>(axis.plant().whole_sample_steps()) /
-                                      static_cast<double>(axis.chip().samples());
+  SetPlantCounters(state, axis);
 }
-BENCHMARK(BM_Axis_StepResponse);
+BENCHMARK(BM_Axis_StepResponse)->Arg(0)->Arg(1);
 
 // Plant alone with a random PWM every sample (the plant's worst realistic case: few samples
 // can take the whole-sample fast path).
 void BM_Plant_RandomPwm(benchmark::State& state) {
   tvs::sim::Plant plant;
+  plant.set_slip_path(state.range(0) != 0);
   std::mt19937 rng(1);
   for (auto _ : state) {
     const int m = static_cast<int>(rng() % 255) - 127;
@@ -106,7 +118,7 @@ void BM_Plant_RandomPwm(benchmark::State& state) {
   benchmark::DoNotOptimize(plant.angle_rad());
   SetCounters(state);
 }
-BENCHMARK(BM_Plant_RandomPwm);
+BENCHMARK(BM_Plant_RandomPwm)->Arg(0)->Arg(1);
 
 // Chip alone in a closed loop with a one-line integrator plant (as the chip's own figure).
 void BM_Chip_IntegratorLoop(benchmark::State& state) {
