@@ -31,8 +31,9 @@ struct PlantParams {
   // [−1, 1) drawn from mt19937_64(friction_seed). 0 = the nominal values exactly.
   double friction_spread = 0.0;
   uint64_t friction_seed = 0;
-  // Take a whole sample as one exact ZOH step where the model is linear over it (see
-  // Plant::Step). Off = always sub-step (reference runs; a test checks both agree).
+  // Take a whole sample as one exact ZOH step where the model is linear over it, and the
+  // (inexact, tolerance in docs/simulator.md) slow-slip path while the shaft slips slowly (see
+  // Plant::Step). Off = always the pure sub-stepped reference (a test checks they agree).
   bool whole_sample_fast_path = true;
 
   friend bool operator==(const PlantParams&, const PlantParams&) = default;
