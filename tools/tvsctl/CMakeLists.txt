@@ -13,16 +13,18 @@ add_library(gw_tvsctl_core STATIC
   statusword.cpp
   cia402_master.cpp
   eds_names.cpp
+  experiment.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/builtin_eds.cpp)
 target_link_libraries(gw_tvsctl_core PUBLIC gw_canopen_client)
 target_compile_options(gw_tvsctl_core PRIVATE -fno-exceptions)
 
 find_package(CLI11 REQUIRED)
 add_executable(tvsctl main.cpp)
-target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys CLI11::CLI11)
+# gw_sim_axis only for sim/svg_plot (experiment --plot): linked, not copied.
+target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys gw_sim_axis CLI11::CLI11)
 
 gw_add_gtest(tvsctl_test
-  SOURCES statusword_test.cpp cia402_master_test.cpp eds_names_test.cpp
+  SOURCES statusword_test.cpp cia402_master_test.cpp eds_names_test.cpp experiment_test.cpp
   LIBS gw_tvsctl_core)
 
 # End to end on vcan0 (run: tools/vcan-vm -- build/bin/tvsctl_vcan_test): starts
@@ -33,3 +35,12 @@ gw_add_gtest(tvsctl_vcan_test
   LABELS vcan)
 target_compile_definitions(tvsctl_vcan_test PRIVATE GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(tvsctl_vcan_test tvsctl tvs-gatewayd)
+
+# CiA 402 subcommands, experiment and compare against tvs-gatewayd --backend sim (node 1, then
+# nodes 1 and 2): tools/vcan-vm -t 900 -- build/bin/tvsctl_drive_vcan_test
+gw_add_gtest(tvsctl_drive_vcan_test
+  SOURCES tvsctl_drive_vcan_test.cpp
+  LIBS gw_test_support
+  LABELS vcan)
+target_compile_definitions(tvsctl_drive_vcan_test PRIVATE GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(tvsctl_drive_vcan_test tvsctl tvs-gatewayd)

@@ -321,6 +321,10 @@ MasterOp MoveProcedure::Next(std::span<const uint8_t> last, TimePoint now) {
       step_ = 1;
       return kReadStatusword;
     case 2:
+      if (!params_.wait_target) {
+        return DoneOp{"set-point acknowledged: target " + target};
+      }
+      [[fallthrough]];
     case 6:
       step_ = 3;
       return kReadStatusword;

@@ -170,6 +170,9 @@ struct MoveParams {
   std::optional<uint32_t> velocity_rpm{};        // 0x6081
   std::optional<uint32_t> acceleration_rpm_s{};  // 0x6083 and 0x6084
   std::chrono::milliseconds timeout{10000};      // whole move, from the first request
+  // false: done once the set-point is acknowledged and bit 4 cleared (the caller watches the
+  // motion itself: tvsctl experiment, where a P controller may never reach the window).
+  bool wait_target = true;
 };
 
 class MoveProcedure : public ModeProcedure {
@@ -259,7 +262,7 @@ std::string DescribeMapEntry(uint32_t entry);
 
 /// Position-controller gain objects by device family (reference §3.4-3.5).
 enum class GainLayout : uint8_t {
-  kTvs,    // tvs-gatewayd: 0x60FB sub1..3 P/I/D, UNSIGNED16 (LM629 kp/ki/kd words)
+  kTvs,    // tvs-gatewayd: 0x60FB sub1..3 P/I/D, INTEGER16 0..32767 (LM629 kp/ki/kd)
   kEpos2,  // maxon EPOS2: 0x60FB sub1..3 P/I/D, INTEGER16 0..32767
   kEpos4,  // maxon EPOS4: 0x30A1 sub1..3 P/I/D, UNSIGNED32
 };

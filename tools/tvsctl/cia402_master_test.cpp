@@ -425,6 +425,24 @@ TEST(MoveProcedure, Relative_SetsBit6) {
                           "605#4064600000000000"));
 }
 
+TEST(MoveProcedure, NoWaitTarget_DoneAfterAcknowledge) {
+  // tvsctl experiment watches the motion itself: the procedure ends once bit 4 is cleared.
+  FakeDrive drive;
+  drive.SetU16(0x6041, 0x0237);
+  drive.reach_after_reads = 1000000;
+  MoveProcedure p(MoveParams{.target = 57, .wait_target = false});
+  EXPECT_THAT(RunProcedure(p, drive), IsOkAndHolds("set-point acknowledged: target 57"));
+  EXPECT_THAT(drive.frames,
+              ElementsAre("605#4041600000000000",
+                          "605#2F60600001000000",
+                          "605#4061600000000000",
+                          "605#237A600039000000",  // 57
+                          "605#2B4060000F000000",
+                          "605#2B4060001F000000",
+                          "605#4041600000000000",
+                          "605#2B4060000F000000"));
+}
+
 TEST(MoveProcedure, NotEnabled_FailsBeforeWriting) {
   FakeDrive drive;
   MoveProcedure p(MoveParams{.target = 10});
