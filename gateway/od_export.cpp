@@ -31,6 +31,9 @@ Result<std::unique_ptr<Node>, protocol::canopen::OdBuildProblem> CreateGatewayNo
   // stays 0x0000 (Not Ready To Switch On), which is the truth.
   nc.rpdo = Drive::DefaultRpdos();
   nc.tpdo = Drive::DefaultTpdos();
+  // 0x1010 stores the drive's configuration objects too; Node::Start applies them before the
+  // drive attaches, so the chip's initialisation loads the stored gains and LPES threshold.
+  nc.is_storable_application_entry = &Drive::IsStorableEntry;
   const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
   return Node::Create(std::move(nc), std::move(callbacks), parts);
 }

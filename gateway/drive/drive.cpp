@@ -240,6 +240,44 @@ SdoAbort ToSdoAbort(lm629::Lm629Error e) {
 std::span<const OdEntry> Drive::OdEntries() { return kDriveEntries; }
 
 namespace {
+// What 0x1010 stores of the drive's rows: every parameter that configures behaviour, none
+// that commands motion (a drive must not start a stored move or mode at power-on). Sorted.
+constexpr uint16_t kStorableObjects[] = {
+    kObjIntegrationLimit,
+    kObjDerivativeSampling,
+    0x6007,  // abort connection option code
+    0x605A,  // quick stop option code
+    0x605B,  // shutdown option code
+    0x605C,  // disable operation option code
+    0x605D,  // halt option code
+    0x605E,  // fault reaction option code
+    0x6065,  // following error window (LPES)
+    0x6066,  // following error time out
+    0x6067,  // position window
+    0x6068,  // position window time
+    0x606D,  // velocity window
+    0x606E,  // velocity window time
+    0x607C,  // home offset
+    0x607D,  // software position limits
+    0x607F,  // max profile velocity
+    0x6081,  // profile velocity
+    0x6083,  // profile acceleration
+    0x6084,  // profile deceleration
+    0x6085,  // quick stop deceleration
+    0x6086,  // motion profile type
+    0x6098,  // homing method
+    0x6099,  // homing speeds
+    0x609A,  // homing acceleration
+    0x60FB,  // position control parameter set (gains)
+};
+}  // namespace
+
+bool Drive::IsStorableEntry(const OdEntry& e) {
+  return protocol::canopen::IsWritable(e.access) &&
+         std::binary_search(std::begin(kStorableObjects), std::end(kStorableObjects), e.index);
+}
+
+namespace {
 protocol::canopen::PdoDefault EventPdo(std::vector<uint32_t> mapping) {
   protocol::canopen::PdoDefault p;
   p.valid = true;
@@ -314,10 +352,12 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
         StartInit();
         break;
       case AxisEventKind::kLinkLost:
+        link_up_ = false;
         if (chip_initialized_)
           RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
         break;
       case AxisEventKind::kLinkRestored:
+        link_up_ = true;
         break;
     }
   });
@@ -349,6 +389,8 @@ void Drive::InstallHooks() {
 
   HookWrite(
       0x6040, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        if (shutting_down())
+          return Unexpected(SdoAbort::kDeviceState);  // no new motion once shutting down
         // Processed in Tick(): an RPDO mapping 0x6040 before 0x607A must see the new
         // target with the new-set-point edge (the whole PDO is written first).
         pending_controlwords_.push_back(Decode<uint16_t>(v));
@@ -777,8 +819,9 @@ void Drive::ApplyTransition(const Transition& t) {
       }
       // 1/5: slow-down ramp (the chip's one acceleration); 2-4/6-8: quick stop ramp = the
       // LM629's abrupt stop (maximum deceleration; 0x6085 cannot be represented).
-      StartStop(
-          StopPurpose::kQuickStop, qs == 1 || qs == 5, !PowerStateMachine::QuickStopStays(qs));
+      StartStop(StopPurpose::kQuickStop,
+                /*abrupt=*/qs != 1 && qs != 5,
+                !PowerStateMachine::QuickStopStays(qs));
       break;
     }
     case 12:
@@ -799,7 +842,7 @@ void Drive::ApplyTransition(const Transition& t) {
           UpdateStatusword();
         });
       } else {
-        StartStop(StopPurpose::kFaultReaction, reaction == 1, true);
+        StartStop(StopPurpose::kFaultReaction, /*abrupt=*/reaction != 1, true);
       }
       break;
     }
@@ -1286,7 +1329,7 @@ void Drive::FlushNodeEvents() {
 void Drive::Tick(TimePoint now) {
   GW_CHECK(node_ != nullptr);
   now_ = std::max(now_, now);
-  if (!chip_initialized_ && !init_in_flight_ && now_ >= init_retry_at_)
+  if (!chip_initialized_ && !init_in_flight_ && now_ >= init_retry_at_ && !shutting_down())
     StartInit();
   std::vector<uint16_t> controlwords;
   controlwords.swap(pending_controlwords_);
@@ -1307,10 +1350,82 @@ void Drive::Tick(TimePoint now) {
     }
   }
   if (velocity_dirty_ && sm_.state() == PowerState::kOperationEnabled &&
-      mode_ == kModeProfileVelocity && !halted_ && !stop_.has_value())
+      mode_ == kModeProfileVelocity && !halted_ && !stop_.has_value() && !shutting_down())
     StartVelocity();
+  StepShutdown();
   UpdateStatusword();
   FlushNodeEvents();
+}
+
+// ---------------------------------------------------------------------------------------
+// Shutdown.
+// ---------------------------------------------------------------------------------------
+
+void Drive::BeginShutdown(TimePoint now) {
+  GW_CHECK(node_ != nullptr);
+  if (shutting_down())
+    return;
+  now_ = std::max(now_, now);
+  pending_controlwords_.clear();
+  if (!chip_initialized_ || !link_up_ || !TelemetryFresh()) {
+    shutdown_ = Shutdown::kDone;  // nothing can reach the chip (or nothing is loaded)
+    UpdateStatusword();
+    FlushNodeEvents();
+    return;
+  }
+  if (sm_.state() == PowerState::kOperationEnabled) {
+    // Exactly what controlword 0x0002 does: transition 11 with the 0x605A ramp (option 0
+    // coasts: 11 + 12 with motor off at once).
+    shutdown_ = Shutdown::kStopping;
+    od().Set<uint16_t>(0x6040, 0, 0x0002);
+    OnControlwordWrite(0x0002);
+  } else {
+    // Nothing moves under a master's command here (or a stop ramp is running for a quick
+    // stop / fault reaction): the motor goes off now.
+    shutdown_ = Shutdown::kStopping;
+    const bool reacting = sm_.state() == PowerState::kFaultReactionActive;
+    stop_.reset();
+    if (reacting)
+      ApplyTransition(sm_.OnReactionComplete(Get<int16_t>(0x605A)));
+  }
+  StepShutdown();
+  UpdateStatusword();
+  FlushNodeEvents();
+}
+
+// Runs from Tick(): once the stop ramp is over, disable voltage (transitions 7/10/12, not out
+// of Fault) and the final, tracked LTRJ motor off.
+void Drive::StepShutdown() {
+  if (shutdown_ == Shutdown::kNone || shutdown_ == Shutdown::kDone)
+    return;
+  if (!link_up_) {
+    shutdown_ = Shutdown::kDone;
+    return;
+  }
+  if (shutdown_ != Shutdown::kStopping || stop_.has_value())
+    return;
+  const PowerState s = sm_.state();
+  if (s != PowerState::kFault && s != PowerState::kFaultReactionActive &&
+      s != PowerState::kSwitchOnDisabled && s != PowerState::kNotReadyToSwitchOn) {
+    od().Set<uint16_t>(0x6040, 0, 0x0000);
+    ApplyTransition(sm_.OnControlword(0x0000, Get<int16_t>(0x605A)));
+  }
+  SubmitShutdownMotorOff();
+}
+
+void Drive::SubmitShutdownMotorOff() {
+  shutdown_ = Shutdown::kMotorOff;
+  lm629::TrajectoryParams p;
+  p.stop = lm629::StopMode::kMotorOff;
+  auto b = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(b.has_value());
+  velocity_running_ = false;
+  running_velocity_rpm_.reset();
+  // Done either way: confirmed by the chip, or the link failed and nothing more can be done.
+  Submit(*b, [this](Result<lm629::BusReply, lm629::Lm629Error>) {
+    shutdown_ = Shutdown::kDone;
+    UpdateStatusword();
+  });
 }
 
 TimePoint Drive::NextDeadline() const {
@@ -1321,7 +1436,8 @@ TimePoint Drive::NextDeadline() const {
 }
 
 void Drive::OnHeartbeat(const protocol::canopen::HeartbeatEvent& ev) {
-  if (ev.kind != protocol::canopen::HeartbeatEventKind::kTimeout || node_ == nullptr)
+  if (ev.kind != protocol::canopen::HeartbeatEventKind::kTimeout || node_ == nullptr ||
+      shutting_down())
     return;
   // 0x6007 abort connection option code (CiA 402): 0 none, 1 fault, 2 disable voltage,
   // 3 quick stop.

@@ -79,6 +79,11 @@ class Drive {
  public:
   /// The drive's dictionary rows (CiA 402 + LM629-only objects), sorted.
   static std::span<const protocol::canopen::OdEntry> OdEntries();
+  /// NodeConfig::is_storable_application_entry: the configuration objects a user tunes, which
+  /// 0x1010 "save" persists and a reset / boot applies before Attach() loads the chip (gains,
+  /// 0x2610/0x2611, LPES from 0x6065). Commands and set-points (0x6040, 0x6060, 0x607A,
+  /// 0x60FF) and read-only rows are not stored (docs/cia402.md "Stored parameters").
+  static bool IsStorableEntry(const protocol::canopen::OdEntry& e);
   /// Factory-default PDOs, EPOS-like (docs/cia402.md "Default PDO mapping"), all valid and
   /// event-driven (type 255): RPDO1 = 0x6040; RPDO2 = 0x6040 + 0x607A; TPDO1 = 0x6041;
   /// TPDO2 = 0x6041 + 0x6064.
@@ -110,6 +115,19 @@ class Drive {
   void OnNmt(protocol::canopen::NmtState from,
              protocol::canopen::NmtState to,
              protocol::canopen::NmtReset reset);
+
+  /// Orderly stop for daemon exit (SIGTERM/SIGINT; docs/cia402.md "Shutdown"). In Operation
+  /// Enabled: quick stop per 0x605A, then LTRJ motor off and disable voltage; in any other
+  /// state: motor off at once (and disable voltage where the state machine allows it). From
+  /// then on the drive accepts no new motion: controlword writes abort 0x08000022, heartbeat
+  /// reactions and PVM targets are ignored, a failed/lost chip is not re-initialised.
+  /// Idempotent; later calls do nothing.
+  void BeginShutdown(TimePoint now);
+  /// True once the chip confirmed the final motor-off batch, or at once when nothing more can
+  /// be done (chip not initialised, link down, telemetry stale). The daemon keeps calling
+  /// Tick() and waiting on NextDeadline() until then (with its own overall timeout).
+  bool shutdown_complete() const { return shutdown_ == Shutdown::kDone; }
+  bool shutting_down() const { return shutdown_ != Shutdown::kNone; }
 
   PowerState state() const { return sm_.state(); }
   uint16_t statusword() const { return statusword_; }
@@ -176,6 +194,12 @@ class Drive {
   void UpdateStatusword();
   bool TelemetryFresh() const;
 
+  // Shutdown: kStopping while the quick stop ramp runs, kMotorOff while the final motor-off
+  // batch is in flight.
+  enum class Shutdown : uint8_t { kNone, kStopping, kMotorOff, kDone };
+  void StepShutdown();
+  void SubmitShutdownMotorOff();
+
   DriveConfig config_;
   AxisBackend& axis_;
   lm629::UnitConverter units_;
@@ -199,6 +223,8 @@ class Drive {
   std::vector<uint16_t> active_faults_;
   bool fault_reaction_running_ = false;
   bool heartbeat_lost_ = false;
+  bool link_up_ = true;  // from kLinkLost / kLinkRestored
+  Shutdown shutdown_ = Shutdown::kNone;
 
   // Modes.
   int8_t mode_ = 0;

@@ -27,14 +27,22 @@ constexpr TimePoint kT0{};
 // One node (id 1) + drive + simulated axis, on a fake clock advanced in 1 ms steps.
 class Rig {
  public:
-  explicit Rig(DriveConfig config = {}, std::vector<protocol::canopen::PdoDefault> tpdo = {})
+  /// `stored`: a 0x1010 blob loaded before Start (as the daemon does at boot).
+  explicit Rig(DriveConfig config = {},
+               std::vector<protocol::canopen::PdoDefault> tpdo = {},
+               const std::vector<uint8_t>* stored = nullptr)
       : axis_({}, kT0) {
     protocol::canopen::NodeConfig nc;
     nc.node_id = 1;
     nc.tpdo = std::move(tpdo);
     nc.rpdo = Drive::DefaultRpdos();
+    nc.is_storable_application_entry = &Drive::IsStorableEntry;
     protocol::canopen::NodeCallbacks cb;
     cb.send = [this](const CanFrame& f) { sent_.push_back(f); };
+    cb.on_store = [this](std::span<const uint8_t> blob) {
+      stored_blob_.assign(blob.begin(), blob.end());
+      return true;
+    };
     cb.on_heartbeat = [this](const protocol::canopen::HeartbeatEvent& e) {
       if (drive_)
         drive_->OnHeartbeat(e);
@@ -49,6 +57,8 @@ class Rig {
     auto node = Node::Create(nc, cb, parts);
     GW_CHECK(node.has_value());
     node_ = std::move(node).value();
+    if (stored != nullptr)
+      GW_CHECK(node_->LoadStoredParameters(*stored).has_value());
     auto drive = Drive::Create(config, axis_);
     GW_CHECK(drive.has_value());
     drive_ = std::move(drive).value();
@@ -65,6 +75,11 @@ class Rig {
       now_ += milliseconds(1);
       Step();
     }
+  }
+  // One step of `d` at once (a stalled daemon: the simulated axis catches up in bounded steps).
+  void Jump(Duration d) {
+    now_ += d;
+    Step();
   }
   // Runs until `pred` holds (checked every ms) or `limit` passes; returns whether it held.
   template <typename P>
@@ -151,6 +166,7 @@ class Rig {
   }
 
   SimAxisBackend& axis() { return axis_; }
+  const std::vector<uint8_t>& stored_blob() const { return stored_blob_; }
   Drive& drive() { return *drive_; }
   Node& node() { return *node_; }
   TimePoint now() const { return now_; }
@@ -178,6 +194,7 @@ class Rig {
   }
 
   SimAxisBackend axis_;
+  std::vector<uint8_t> stored_blob_;
   TimePoint now_ = kT0;
   std::vector<CanFrame> sent_;
   std::unique_ptr<Node> node_;
@@ -361,6 +378,18 @@ TEST(DriveFaults, TelemetryStale_Emcy7500) {
   rig.Run(milliseconds(150));
   EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#0075110000000000"));
   EXPECT_EQ(rig.Statusword(), 0x0208);
+}
+
+TEST(DriveFaults, DaemonStalledHalfASecond_SimBackendNoStaleTelemetryFault) {
+  Rig rig;
+  rig.Enable();
+  rig.TakeEmcy();
+  rig.Jump(milliseconds(500));  // e.g. the VM descheduled the daemon
+  EXPECT_EQ(rig.Statusword(), 0x0237);
+  EXPECT_LE(rig.Read(0x2622, 0), 22u);  // telemetry age, ms
+  rig.Run(milliseconds(50));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::IsEmpty());
+  EXPECT_EQ(rig.Statusword(), 0x0237);
 }
 
 TEST(DriveFaults, ChipReset_Emcy5000ReinitialisesAndRecovers) {
@@ -623,6 +652,211 @@ TEST(Drive, Homing37_WithOffset_PositionReadsOffset) {
   rig.Run(milliseconds(10));
   EXPECT_NEAR(rig.Position(), 1000, 2);
   EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x6063, 0)), 0, 2);
+}
+
+TEST(DriveShutdown, OperationEnabledMoving_QuickStopThenMotorOffSwitchOnDisabled) {
+  Rig rig;
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 409600, 4), 0u);  // 100 revolutions
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  rig.Run(milliseconds(200));
+  ASSERT_NE(rig.axis().axis().chip().trajectory().desired_velocity(), 0);
+  const TimePoint begin = rig.now();
+  rig.drive().BeginShutdown(rig.now());
+  EXPECT_TRUE(rig.drive().shutting_down());
+  EXPECT_FALSE(rig.drive().shutdown_complete());
+  EXPECT_EQ(rig.Statusword(), 0x0217);  // Quick Stop Active while the 0x605A = 2 ramp runs
+  // No new motion once shutting down.
+  EXPECT_EQ(rig.Write(0x6040, 0, 0x0F, 2), 0x08000022u);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.drive().shutdown_complete(); }, milliseconds(500)));
+  // Abrupt stop, a snapshot at standstill, motor off: a few link round trips.
+  EXPECT_LE(rig.now() - begin, milliseconds(20)) << (rig.now() - begin).count();
+  EXPECT_EQ(rig.Statusword(), 0x0240);  // Switch On Disabled (+ remote)
+  EXPECT_EQ(rig.drive().state(), PowerState::kSwitchOnDisabled);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+  EXPECT_EQ(rig.axis().axis().chip().trajectory().desired_velocity(), 0);
+  EXPECT_LT(rig.Position(), 409600 / 2);  // stopped, not run to the target
+  // Silent-safe afterwards: a heartbeat-style controlword sequence changes nothing.
+  EXPECT_EQ(rig.Write(0x6040, 0, 0x06, 2), 0x08000022u);
+  rig.Run(milliseconds(50));
+  EXPECT_EQ(rig.Statusword(), 0x0240);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(DriveShutdown, ProfileVelocityQuickStopOption6_EndsMotorOffSwitchOnDisabled) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x605A, 0, 6, 2), 0u);  // ramp and stay in Quick Stop Active
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Write(0x60FF, 0, 1000, 4), 0u);
+  rig.Enable();
+  rig.Run(milliseconds(200));
+  ASSERT_NE(rig.axis().axis().chip().trajectory().desired_velocity(), 0);
+  rig.drive().BeginShutdown(rig.now());
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.drive().shutdown_complete(); }, milliseconds(500)));
+  // The shutdown does not leave the drive in Quick Stop Active: disable voltage (12) follows.
+  EXPECT_EQ(rig.Statusword(), 0x0240);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+  EXPECT_EQ(rig.axis().axis().chip().trajectory().desired_velocity(), 0);
+  EXPECT_EQ(rig.Write(0x60FF, 0, 2000, 4), 0u);  // accepted, but never run
+  rig.Run(milliseconds(50));
+  EXPECT_EQ(rig.axis().axis().chip().trajectory().desired_velocity(), 0);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(DriveShutdown, SwitchedOn_MotorOffAtOnce) {
+  Rig rig;
+  rig.Controlword(0x06);
+  rig.Controlword(0x07);
+  rig.Run(milliseconds(10));
+  EXPECT_EQ(rig.Statusword(), 0x0233);
+  rig.drive().BeginShutdown(rig.now());
+  EXPECT_EQ(rig.Statusword(), 0x0240);            // transition 10 at once
+  EXPECT_FALSE(rig.drive().shutdown_complete());  // LTRJ motor off still in flight
+  // Two modelled link latencies (1 ms each) plus the bus time: a few ms, no ramp.
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.drive().shutdown_complete(); }, milliseconds(10)));
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+TEST(DriveShutdown, LinkDown_CompletesAtOnce) {
+  Rig rig;
+  rig.Enable();
+  rig.axis().SetLinkUp(false);
+  rig.Run(milliseconds(1));  // kLinkLost delivered
+  rig.drive().BeginShutdown(rig.now());
+  EXPECT_TRUE(rig.drive().shutdown_complete());
+  EXPECT_EQ(rig.Write(0x6040, 0, 0x0F, 2), 0x08000022u);
+}
+
+TEST(DriveShutdown, LinkLostDuringRamp_Completes) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x605A, 0, 1, 2), 0u);  // slow-down ramp: takes a while
+  rig.Enable();
+  EXPECT_EQ(rig.Write(0x607A, 0, 409600, 4), 0u);
+  rig.Controlword(0x3F);
+  rig.Run(milliseconds(200));
+  rig.drive().BeginShutdown(rig.now());
+  rig.Run(milliseconds(2));
+  EXPECT_FALSE(rig.drive().shutdown_complete());
+  rig.axis().SetLinkUp(false);
+  rig.Run(milliseconds(1));
+  EXPECT_TRUE(rig.drive().shutdown_complete());
+}
+
+TEST(DriveShutdown, ChipNotInitialised_CompletesAtOnce) {
+  Rig rig;
+  rig.axis().InjectChipReset();
+  rig.Run(milliseconds(1));  // kChipReset: the drive re-initialises (takes > 1 ms)
+  ASSERT_FALSE(rig.drive().chip_initialized());
+  rig.drive().BeginShutdown(rig.now());
+  EXPECT_TRUE(rig.drive().shutdown_complete());
+  rig.Run(milliseconds(600));  // no retry after shutdown
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+}
+
+constexpr uint32_t kSave = 0x65766173;  // "save"
+constexpr uint32_t kLoad = 0x64616F6C;  // "load"
+
+TEST(DriveStore, StorableRows_ConfigurationYesCommandsNo) {
+  std::vector<uint16_t> stored;
+  for (const protocol::canopen::OdEntry& e : Drive::OdEntries()) {
+    if (Drive::IsStorableEntry(e) && (stored.empty() || stored.back() != e.index))
+      stored.push_back(e.index);
+  }
+  EXPECT_THAT(stored,
+              ::testing::ElementsAre(0x2610,
+                                     0x2611,
+                                     0x6007,
+                                     0x605A,
+                                     0x605B,
+                                     0x605C,
+                                     0x605D,
+                                     0x605E,
+                                     0x6065,
+                                     0x6066,
+                                     0x6067,
+                                     0x6068,
+                                     0x606D,
+                                     0x606E,
+                                     0x607C,
+                                     0x607D,
+                                     0x607F,
+                                     0x6081,
+                                     0x6083,
+                                     0x6084,
+                                     0x6085,
+                                     0x6086,
+                                     0x6098,
+                                     0x6099,
+                                     0x609A,
+                                     0x60FB));
+}
+
+TEST(DriveStore, SavedGainsAndWindow_BackAfterRebootAndLoadedIntoChip) {
+  std::vector<uint8_t> blob;
+  {
+    Rig rig;
+    EXPECT_EQ(rig.Write(0x60FB, 1, 700, 2), 0u);
+    EXPECT_EQ(rig.Write(0x60FB, 2, 20, 2), 0u);
+    EXPECT_EQ(rig.Write(0x60FB, 3, 1500, 2), 0u);
+    EXPECT_EQ(rig.Write(0x2610, 0, 1234, 2), 0u);
+    EXPECT_EQ(rig.Write(0x6065, 0, 5, 4), 0u);
+    EXPECT_EQ(rig.Write(0x6081, 0, 3000, 4), 0u);
+    EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);  // a command: not stored
+    EXPECT_EQ(rig.Write(0x1010, 1, kSave, 4), 0u);
+    blob = rig.stored_blob();
+    ASSERT_FALSE(blob.empty());
+  }
+  Rig rig(DriveConfig{}, {}, &blob);  // power cycle: the daemon loads the blob before Start
+  EXPECT_EQ(rig.Read(0x60FB, 1), 700u);
+  EXPECT_EQ(rig.Read(0x60FB, 2), 20u);
+  EXPECT_EQ(rig.Read(0x60FB, 3), 1500u);
+  EXPECT_EQ(rig.Read(0x2610, 0), 1234u);
+  EXPECT_EQ(rig.Read(0x6065, 0), 5u);
+  EXPECT_EQ(rig.Read(0x6081, 0), 3000u);
+  EXPECT_EQ(rig.Read(0x6060, 0), 1u);  // factory default mode
+  // The chip's initialisation loaded them (LFIL + UDF: the working filter).
+  const auto& f = rig.axis().axis().chip().filter().working();
+  EXPECT_EQ(f.kp, 700);
+  EXPECT_EQ(f.ki, 20);
+  EXPECT_EQ(f.kd, 1500);
+  EXPECT_EQ(f.il, 1234);
+  // LPES got the stored 5-count threshold: a fast move trips the chip's excessive
+  // position error, where the same move with the factory window (2000) does not.
+  auto fast_move = [](Rig& r) {
+    EXPECT_EQ(r.Write(0x6083, 0, 100000, 4), 0u);
+    r.Enable();
+    EXPECT_EQ(r.Write(0x607A, 0, 40960, 4), 0u);
+    r.Controlword(0x3F);
+    return r.RunUntil([&] { return r.Read(0x603F, 0) != 0; }, milliseconds(500));
+  };
+  ASSERT_TRUE(fast_move(rig));
+  EXPECT_EQ(rig.Read(0x603F, 0), 0x8611u);
+  Rig factory;  // same parameters written by SDO, except 0x6065
+  EXPECT_EQ(factory.Write(0x60FB, 1, 700, 2), 0u);
+  EXPECT_EQ(factory.Write(0x60FB, 2, 20, 2), 0u);
+  EXPECT_EQ(factory.Write(0x60FB, 3, 1500, 2), 0u);
+  EXPECT_EQ(factory.Write(0x2610, 0, 1234, 2), 0u);
+  EXPECT_EQ(factory.Write(0x6081, 0, 3000, 4), 0u);
+  EXPECT_FALSE(fast_move(factory));
+}
+
+TEST(DriveStore, ResetNode_RestoresSavedGainsIntoChip_RestoreDefaultsForgetsThem) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x60FB, 1, 600, 2), 0u);
+  EXPECT_EQ(rig.Write(0x1010, 1, kSave, 4), 0u);
+  EXPECT_EQ(rig.Write(0x60FB, 1, 900, 2), 0u);  // not saved
+  rig.Run(milliseconds(10));
+  EXPECT_EQ(rig.axis().axis().chip().filter().working().kp, 900);
+  rig.Frame("000#8101");  // reset node
+  rig.Run(milliseconds(20));
+  EXPECT_EQ(rig.Read(0x60FB, 1), 600u);
+  EXPECT_EQ(rig.axis().axis().chip().filter().working().kp, 600);
+  EXPECT_EQ(rig.Write(0x1011, 1, kLoad, 4), 0u);
+  rig.Frame("000#8101");
+  rig.Run(milliseconds(20));
+  EXPECT_EQ(rig.Read(0x60FB, 1), 1000u);  // factory default
+  EXPECT_EQ(rig.axis().axis().chip().filter().working().kp, 1000);
 }
 
 TEST(DriveOd, NodeWithDriveRowsAndDefaultPdos_EdsPassesStrictChecker) {

@@ -16,6 +16,7 @@ SimAxisBackend::SimAxisBackend(const Params& params, TimePoint start)
     : params_(params),
       start_(start),
       now_(start),
+      reached_(start),
       axis_(params.axis),
       driver_(axis_.port()),
       next_telemetry_(start + params.telemetry_period) {}
@@ -32,8 +33,9 @@ void SimAxisBackend::RunAxisTo(TimePoint t) {
 }
 
 void SimAxisBackend::DoSubmit(const lm629::BusBatch& batch, Completion done) {
-  // The request travels the link first; batches run strictly in submission order.
-  TimePoint run_at = now_ + params_.link_latency;
+  // The request travels the link first; batches run strictly in submission order. On the
+  // simulation's time line: while it lags, the lag is not counted twice.
+  TimePoint run_at = reached_ + params_.link_latency;
   if (!queue_.empty())
     run_at = std::max(run_at, queue_.back().run_at);
   queue_.push_back(Queued{batch, std::move(done), run_at});
@@ -62,6 +64,42 @@ void SimAxisBackend::ReadTelemetry() {
 void SimAxisBackend::AdvanceTo(TimePoint now) {
   if (now < now_)
     return;
+  now_ = now;
+  const Duration behind = now - reached_;
+  if (behind > params_.max_lag && behind - params_.max_lag > params_.max_run_per_advance) {
+    // Too far behind to catch up in time (the host is too slow, or the process was stalled):
+    // drop the excess (time dilation) so that this call ends max_lag behind. Dropped before
+    // running, so the snapshot read at the start of this call's run is published by its end:
+    // the drive never sees a stall as stale telemetry. Everything queued on the caller's time
+    // line becomes due accordingly sooner.
+    const Duration drop = behind - params_.max_lag - params_.max_run_per_advance;
+    start_ += drop;
+    reached_ += drop;
+    skipped_ += drop;
+    next_telemetry_ = std::max(next_telemetry_, reached_);
+  }
+  // Bounded work per call: the simulation runs to `target`, the rest on later calls.
+  const TimePoint target =
+      now - reached_ > params_.max_run_per_advance ? reached_ + params_.max_run_per_advance : now;
+  RunTo(target);
+  if (reset_event_pending_) {
+    reset_event_pending_ = false;
+    Emit(AxisEventKind::kChipReset, now);
+  }
+  if (link_event_pending_) {
+    link_event_pending_ = false;
+    Emit(link_up_ ? AxisEventKind::kLinkRestored : AxisEventKind::kLinkLost, now);
+  }
+  // Completions last, in order; a completion may Submit() again (it then runs next time).
+  while (!finished_.empty() && finished_.front().deliver_at <= reached_) {
+    Finished f = std::move(finished_.front());
+    finished_.pop_front();
+    if (f.done)
+      f.done(std::move(f.result));
+  }
+}
+
+void SimAxisBackend::RunTo(TimePoint now) {
   for (;;) {
     // The earliest thing due by `now`: a queued batch or a telemetry read.
     const bool batch_due = !queue_.empty() && queue_.front().run_at <= now;
@@ -91,30 +129,21 @@ void SimAxisBackend::AdvanceTo(TimePoint now) {
     }
   }
   RunAxisTo(now);
-  now_ = now;
+  reached_ = std::max(reached_, now);
 
   while (!in_flight_.empty() && in_flight_.front().first <= now) {
     published_ = in_flight_.front().second;
     in_flight_.pop_front();
   }
-  if (reset_event_pending_) {
-    reset_event_pending_ = false;
-    Emit(AxisEventKind::kChipReset, now);
-  }
-  if (link_event_pending_) {
-    link_event_pending_ = false;
-    Emit(link_up_ ? AxisEventKind::kLinkRestored : AxisEventKind::kLinkLost, now);
-  }
-  // Completions last, in order; a completion may Submit() again (it then runs next time).
-  while (!finished_.empty() && finished_.front().deliver_at <= now) {
-    Finished f = std::move(finished_.front());
-    finished_.pop_front();
-    if (f.done)
-      f.done(std::move(f.result));
-  }
 }
 
 TimePoint SimAxisBackend::NextDeadline() const {
+  if (reached_ < now_)
+    return now_;  // behind: run again as soon as the caller is free
+  return NextEvent();
+}
+
+TimePoint SimAxisBackend::NextEvent() const {
   TimePoint t = next_telemetry_;
   if (!queue_.empty())
     t = std::min(t, queue_.front().run_at);

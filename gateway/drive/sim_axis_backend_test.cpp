@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <optional>
+#include <vector>
 
 #include "lm629/operations.h"
 
@@ -16,8 +17,16 @@ using Reply = Result<lm629::BusReply, lm629::Lm629Error>;
 
 constexpr TimePoint kT0{};
 
+// No per-call bound and no lag limit: one AdvanceTo runs all the way (tests that jump).
+SimAxisBackend::Params Unbounded() {
+  SimAxisBackend::Params p;
+  p.max_run_per_advance = Duration::max();
+  p.max_lag = Duration::max();
+  return p;
+}
+
 TEST(SimAxisBackend, Submit_CompletesOnlyAfterLinkAndBusTime) {
-  SimAxisBackend axis({}, kT0);
+  SimAxisBackend axis(Unbounded(), kT0);
   axis.AdvanceTo(kT0 + milliseconds(5));  // past the chip's 1 ms power-up reset
   std::optional<Reply> got;
   axis.Submit(lm629::MakeResetBatch(), [&](Reply r) { got = r; });
@@ -34,7 +43,7 @@ TEST(SimAxisBackend, Submit_CompletesOnlyAfterLinkAndBusTime) {
 }
 
 TEST(SimAxisBackend, Telemetry_EveryPeriodWithSampleTimeAndAge) {
-  SimAxisBackend axis({}, kT0);
+  SimAxisBackend axis(Unbounded(), kT0);
   EXPECT_FALSE(axis.telemetry().has_value());
   EXPECT_EQ(axis.TelemetryAge(kT0), Duration::max());
   axis.AdvanceTo(kT0 + milliseconds(10));
@@ -49,7 +58,7 @@ TEST(SimAxisBackend, Telemetry_EveryPeriodWithSampleTimeAndAge) {
 }
 
 TEST(SimAxisBackend, LinkDown_BatchesFailLinkErrorAndTelemetryAges) {
-  SimAxisBackend axis({}, kT0);
+  SimAxisBackend axis(Unbounded(), kT0);
   std::vector<AxisEventKind> events;
   axis.set_event_handler([&](AxisEventKind k, TimePoint) { events.push_back(k); });
   axis.AdvanceTo(kT0 + milliseconds(10));
@@ -70,7 +79,7 @@ TEST(SimAxisBackend, LinkDown_BatchesFailLinkErrorAndTelemetryAges) {
 }
 
 TEST(SimAxisBackend, InjectChipReset_EmitsEventAndChipReadsResetStatus) {
-  SimAxisBackend axis({}, kT0);
+  SimAxisBackend axis(Unbounded(), kT0);
   std::vector<AxisEventKind> events;
   axis.set_event_handler([&](AxisEventKind k, TimePoint) { events.push_back(k); });
   axis.AdvanceTo(kT0 + milliseconds(10));
@@ -81,11 +90,61 @@ TEST(SimAxisBackend, InjectChipReset_EmitsEventAndChipReadsResetStatus) {
 }
 
 TEST(SimAxisBackend, InjectCommandError_LatchesStatusBit1) {
-  SimAxisBackend axis({}, kT0);
+  SimAxisBackend axis(Unbounded(), kT0);
   axis.AdvanceTo(kT0 + milliseconds(5));
   axis.InjectCommandError();
   axis.AdvanceTo(kT0 + milliseconds(10));
   EXPECT_NE(axis.telemetry()->status & lm629::kStatusCommandError, 0);
+}
+
+TEST(SimAxisBackend, AdvanceTo_RunsAtMostMaxRunPerCallAndAsksToBeCalledAgain) {
+  SimAxisBackend axis({}, kT0);  // 2 ms per call, 20 ms lag at most
+  axis.AdvanceTo(kT0 + milliseconds(9));
+  EXPECT_EQ(axis.lag(), milliseconds(7));  // ran to 2 ms (+ the 2 ms snapshot's bus time)
+  EXPECT_LT(axis.sim_now(), kT0 + milliseconds(3));
+  EXPECT_EQ(axis.NextDeadline(), kT0 + milliseconds(9));  // behind: at once
+  int calls = 1;
+  while (axis.lag() > Duration::zero()) {
+    axis.AdvanceTo(kT0 + milliseconds(9));
+    ++calls;
+  }
+  EXPECT_EQ(calls, 5);                                    // 2 + 2 + 2 + 2 + 1 ms
+  EXPECT_GT(axis.NextDeadline(), kT0 + milliseconds(9));  // caught up: the next event
+  EXPECT_LE(axis.NextDeadline(), kT0 + milliseconds(10));
+  EXPECT_EQ(axis.skipped(), Duration::zero());
+  // Caught up, the snapshots are the same as from one unbounded call.
+  EXPECT_EQ(axis.telemetry()->sampled_at, kT0 + milliseconds(6));
+  EXPECT_EQ(axis.telemetry()->sequence, 3u);
+}
+
+TEST(SimAxisBackend, AdvanceTo_FarBehind_DropsTimeBeyondMaxLagTelemetryStaysFresh) {
+  SimAxisBackend axis({}, kT0);
+  axis.AdvanceTo(kT0 + milliseconds(10));
+  axis.AdvanceTo(kT0 + milliseconds(1000));  // e.g. the host was stalled for a second
+  EXPECT_EQ(axis.lag(), milliseconds(20));
+  EXPECT_EQ(axis.skipped(), milliseconds(1000 - 20 - 2 - 2));
+  // A snapshot read right after the skip is already published: not stale after a stall.
+  EXPECT_LE(axis.TelemetryAge(kT0 + milliseconds(1000)), milliseconds(22));
+  while (axis.lag() > Duration::zero())
+    axis.AdvanceTo(kT0 + milliseconds(1000));
+  ASSERT_TRUE(axis.telemetry().has_value());
+  EXPECT_LE(axis.TelemetryAge(kT0 + milliseconds(1000)), milliseconds(3));
+  // The chip's own clock ran only the simulated part: 4 + 20 ms.
+  EXPECT_NEAR(axis.axis().time_ns(), 24'000'000, 1'000'000);  // + the last read's bus time
+}
+
+TEST(SimAxisBackend, Submit_WhileBehind_LatencyOnTheSimulatedTimeLine) {
+  SimAxisBackend axis({}, kT0);
+  axis.AdvanceTo(kT0 + milliseconds(5));
+  while (axis.lag() > Duration::zero())
+    axis.AdvanceTo(kT0 + milliseconds(5));
+  axis.AdvanceTo(kT0 + milliseconds(15));  // simulation at 7 ms, lag 8 ms
+  std::optional<Reply> got;
+  axis.Submit(lm629::MakeReadStatusBatch(), [&](Reply r) { got = r; });
+  axis.AdvanceTo(kT0 + milliseconds(15));  // to 9 ms: ran at 8, delivered at 9 (+bus time)
+  axis.AdvanceTo(kT0 + milliseconds(15));  // to 11 ms
+  ASSERT_TRUE(got.has_value());
+  EXPECT_TRUE(got->has_value());
 }
 
 TEST(TelemetryBatch, DecodeReply_WrongLength_ProtocolError) {
