@@ -21,12 +21,60 @@ Result<void, std::string> CheckNodeId(int64_t id) {
 }
 
 Result<void, std::string> CheckBackend(const std::string& b) {
-  if (b == "none" || b == "sim" || b.rfind("serial:", 0) == 0)
+  if (b == "none" || b == "sim")
+    return {};
+  GW_TRY_ASSIGN(std::optional<SerialBackendSpec> serial, ParseSerialBackend(b));
+  if (serial)
     return {};
   return Unexpected("backend '" + b + "' is not one of none, sim, serial:DEVICE[@BAUD]");
 }
 
 }  // namespace
+
+Result<std::optional<SerialBackendSpec>, std::string> ParseSerialBackend(
+    const std::string& backend) {
+  constexpr std::string_view kPrefix = "serial:";
+  if (backend.rfind(kPrefix, 0) != 0)
+    return std::optional<SerialBackendSpec>();
+  SerialBackendSpec spec;
+  std::string rest = backend.substr(kPrefix.size());
+  // "@BAUD" only at the end; an '@' inside the path (a '/' after it) is part of the path.
+  const size_t at = rest.rfind('@');
+  if (at != std::string::npos && rest.find('/', at) == std::string::npos) {
+    const std::string baud = rest.substr(at + 1);
+    rest.resize(at);
+    uint32_t value = 0;
+    bool digits = !baud.empty() && baud.size() <= 7;
+    for (char c : baud) {
+      if (c < '0' || c > '9')
+        digits = false;
+      else if (digits)
+        value = value * 10 + static_cast<uint32_t>(c - '0');
+    }
+    bool known = false;
+    for (uint32_t b : kSerialBauds)
+      known = known || (digits && b == value);
+    if (!known) {
+      return Unexpected("serial baud rate '" + baud +
+                        "' is not one of 115200, 250000, 500000, 1000000");
+    }
+    spec.baud = value;
+  }
+  if (rest.empty())
+    return Unexpected(
+        std::string("backend 'serial:' needs a device path, e.g. serial:/dev/ttyACM0"));
+  spec.path = rest;
+  return std::optional<SerialBackendSpec>(spec);
+}
+
+Result<uint8_t, std::string> SecondNodeId(const GatewayConfig& config) {
+  const int id = config.node_id2 != 0 ? config.node_id2 : config.node_id + 1;
+  if (id < 1 || id > 127)
+    return Unexpected(fmt::format("second node id {} is not in 1..127 (set --node-id2)", id));
+  if (id == config.node_id)
+    return Unexpected(fmt::format("second node id {} equals --node-id", id));
+  return static_cast<uint8_t>(id);
+}
 
 Result<void, std::string> ApplyConfigToml(std::string_view toml_text,
                                           std::string_view source,
@@ -39,6 +87,7 @@ Result<void, std::string> ApplyConfigToml(std::string_view toml_text,
   }
   static const std::set<std::string> kKnown = {"can.interface",
                                                "can.node_id",
+                                               "can.node_id2",
                                                "can.heartbeat_ms",
                                                "backend.kind",
                                                "store.path",
@@ -72,6 +121,14 @@ Result<void, std::string> ApplyConfigToml(std::string_view toml_text,
     if (auto ok = CheckNodeId(id); !ok)
       return Unexpected(fmt::format("{}: {}", source, ok.error()));
     config.node_id = static_cast<uint8_t>(id);
+  }
+  if (auto n = doc["can"]["node_id2"]; n) {
+    if (!n.is_integer())
+      return type_error("can.node_id2", "an integer");
+    const int64_t id = *n.value<int64_t>();
+    if (auto ok = CheckNodeId(id); !ok)
+      return Unexpected(fmt::format("{}: {}", source, ok.error()));
+    config.node_id2 = static_cast<uint8_t>(id);
   }
   if (auto n = doc["can"]["heartbeat_ms"]; n) {
     if (!n.is_integer())
@@ -122,12 +179,19 @@ Result<CommandLine, std::string> ParseCommandLine(int argc, const char* const* a
   bool help = false;
   std::string config_file, can, backend, store, level;
   int node_id = -1;
+  int node_id2 = -1;
   int heartbeat_ms = -1;
   app.add_flag("-h,--help", help, "Print this help and exit");
   app.add_option("--config", config_file, "TOML configuration file (options below override it)");
   app.add_option("--can", can, "CAN interface, e.g. can0 or vcan0");
   app.add_option("--node-id", node_id, "CANopen node id 1..127");
-  app.add_option("--backend", backend, "none | sim | serial:/dev/ttyACM0[@BAUD]");
+  app.add_option("--node-id2",
+                 node_id2,
+                 "Node id of the second LM629 when the device reports two (default node-id + 1)");
+  app.add_option("--backend",
+                 backend,
+                 "none | sim | serial:/dev/ttyACM0[@BAUD] (BAUD 115200, 250000, 500000 or "
+                 "1000000, the default)");
   app.add_option("--heartbeat-ms", heartbeat_ms, "Heartbeat producer period 0x1017 (0 = off)");
   app.add_option("--store", store, "File for stored parameters (0x1010 save / 0x1011 load)");
   app.add_option("--log-level", level, "error | warning | notice | info | debug");
@@ -160,6 +224,10 @@ Result<CommandLine, std::string> ParseCommandLine(int argc, const char* const* a
   if (node_id != -1) {
     GW_TRY(CheckNodeId(node_id));
     c.node_id = static_cast<uint8_t>(node_id);
+  }
+  if (node_id2 != -1) {
+    GW_TRY(CheckNodeId(node_id2));
+    c.node_id2 = static_cast<uint8_t>(node_id2);
   }
   if (heartbeat_ms != -1) {
     if (heartbeat_ms < 0 || heartbeat_ms > 65535) {

@@ -53,6 +53,45 @@ TEST(GatewayConfig, BadValues_GiveClearMessages) {
   EXPECT_NE(Parse({"--bogus"}).error().find("--bogus"), std::string::npos);
 }
 
+TEST(GatewayConfig, SerialBackend_PathAndBaud) {
+  auto r = Parse({"--backend", "serial:/dev/ttyACM0@250000", "--node-id", "4", "--node-id2", "9"});
+  ASSERT_THAT(r, IsOk());
+  const auto spec = ParseSerialBackend(r.value().config.backend);
+  ASSERT_THAT(spec, IsOk());
+  ASSERT_TRUE(spec.value().has_value());
+  EXPECT_EQ(spec.value()->path, "/dev/ttyACM0");
+  EXPECT_EQ(spec.value()->baud, 250000u);
+  EXPECT_EQ(SecondNodeId(r.value().config).value(), 9);
+
+  const auto at_in_path = ParseSerialBackend("serial:/tmp/sim@dir/tty@115200");
+  ASSERT_THAT(at_in_path, IsOk());
+  EXPECT_EQ(at_in_path.value()->path, "/tmp/sim@dir/tty");
+  EXPECT_EQ(at_in_path.value()->baud, 115200u);
+  const auto plain = ParseSerialBackend("serial:/dev/ttyACM1");
+  ASSERT_THAT(plain, IsOk());
+  EXPECT_EQ(plain.value()->path, "/dev/ttyACM1");
+  EXPECT_EQ(plain.value()->baud, 1000000u);
+  EXPECT_FALSE(ParseSerialBackend("sim").value().has_value());
+  GatewayConfig c;
+  c.node_id = 4;
+  EXPECT_EQ(SecondNodeId(c).value(), 5);
+  c.node_id = 127;
+  EXPECT_EQ(SecondNodeId(c).error(), "second node id 128 is not in 1..127 (set --node-id2)");
+}
+
+TEST(GatewayConfig, SerialBackend_BadBaudOrPath_ClearMessage) {
+  EXPECT_EQ(Parse({"--backend", "serial:/dev/ttyACM0@9600"}).error(),
+            "serial baud rate '9600' is not one of 115200, 250000, 500000, 1000000");
+  EXPECT_EQ(Parse({"--backend", "serial:/dev/ttyACM0@fast"}).error(),
+            "serial baud rate 'fast' is not one of 115200, 250000, 500000, 1000000");
+  EXPECT_EQ(Parse({"--backend", "serial:"}).error(),
+            "backend 'serial:' needs a device path, e.g. serial:/dev/ttyACM0");
+  EXPECT_EQ(Parse({"--node-id2", "0"}).error(), "node id 0 is not in 1..127");
+  GatewayConfig c;
+  EXPECT_EQ(ApplyConfigToml("[backend]\nkind = \"serial:/dev/x@1200\"\n", "gw.toml", c).error(),
+            "gw.toml: serial baud rate '1200' is not one of 115200, 250000, 500000, 1000000");
+}
+
 TEST(GatewayConfig, Help_IsReportedNotExited) {
   auto r = Parse({"--help"});
   ASSERT_THAT(r, IsOk());
@@ -66,6 +105,7 @@ TEST(GatewayConfig, Toml_AppliesAllKeys) {
 [can]
 interface = "can1"
 node_id = 12
+node_id2 = 20
 heartbeat_ms = 100
 [backend]
 kind = "serial:/dev/ttyACM0@1000000"
@@ -81,6 +121,7 @@ read_only = [0x607D, 0x6065]
               IsOk());
   EXPECT_EQ(c.can_interface, "can1");
   EXPECT_EQ(c.node_id, 12);
+  EXPECT_EQ(c.node_id2, 20);
   EXPECT_EQ(c.heartbeat_ms, 100);
   EXPECT_EQ(c.backend, "serial:/dev/ttyACM0@1000000");
   EXPECT_EQ(c.store_path, "/var/lib/tvs/params.bin");

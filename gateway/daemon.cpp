@@ -48,42 +48,35 @@ SocketCanBus::Options BusOptions() {
 Daemon::Daemon(const GatewayConfig& config) : config_(config) {}
 Daemon::~Daemon() = default;
 
-Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const GatewayConfig& config) {
-  if (config.backend != "none" && config.backend != "sim") {
-    return Unexpected(StartError{
-        kExitUsage,
-        "backend '" + config.backend +
-            "' is not available in this build yet (only 'none': communication only, and 'sim')"});
-  }
-  std::unique_ptr<Daemon> d(new Daemon(config));
-  auto loop = EventLoop::Create();
-  if (!loop)
-    return Unexpected(StartError{kExitFailure, loop.error().Describe()});
-  d->loop_ = std::move(loop).value();
-
-  auto bus = SocketCanBus::Open(config.can_interface, BusOptions());
-  if (!bus) {
-    return Unexpected(StartError{kExitUnavailable, "CAN interface: " + bus.error().Describe()});
-  }
-
+Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uint8_t node_id,
+                                                                             uint8_t chip,
+                                                                             std::string store_path,
+                                                                             AxisBackend* backend) {
+  auto axis = std::make_unique<Axis>();
+  axis->node_id = node_id;
+  axis->chip = chip;
+  axis->store_path = std::move(store_path);
+  Axis* a = axis.get();
   NodeCallbacks cb;
-  Daemon* self = d.get();
-  cb.send = [self](const CanFrame& f) { self->Send(f); };
-  cb.on_nmt = [self](protocol::canopen::NmtState from,
-                     protocol::canopen::NmtState to,
-                     protocol::canopen::NmtReset reset) {
-    Log(LogLevel::kInfo, "NMT state {}", StateName(to));
-    if (self->drive_)
-      self->drive_->OnNmt(from, to, reset);
-    self->RefreshFilters();
+  cb.send = [this](const CanFrame& f) { Send(f); };
+  cb.on_nmt = [this, a](protocol::canopen::NmtState from,
+                        protocol::canopen::NmtState to,
+                        protocol::canopen::NmtReset reset) {
+    Log(LogLevel::kInfo, "node {}: NMT state {}", static_cast<int>(a->node_id), StateName(to));
+    if (a->drive)
+      a->drive->OnNmt(from, to, reset);
+    RefreshFilters();
   };
-  cb.on_heartbeat = [self](const protocol::canopen::HeartbeatEvent& ev) {
-    Log(LogLevel::kWarning, "heartbeat consumer event for node {}", static_cast<int>(ev.node_id));
-    if (self->drive_)
-      self->drive_->OnHeartbeat(ev);
+  cb.on_heartbeat = [a](const protocol::canopen::HeartbeatEvent& ev) {
+    Log(LogLevel::kWarning,
+        "node {}: heartbeat consumer event for node {}",
+        static_cast<int>(a->node_id),
+        static_cast<int>(ev.node_id));
+    if (a->drive)
+      a->drive->OnHeartbeat(ev);
   };
-  if (!config.store_path.empty()) {
-    const std::string path = config.store_path;
+  if (!a->store_path.empty()) {
+    const std::string path = a->store_path;
     cb.on_store = [path](std::span<const uint8_t> blob) {
       auto r = WriteFileAtomically(path, blob);
       if (!r) {
@@ -104,35 +97,33 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
       return true;
     };
   }
-  auto node = CreateGatewayNode(config, std::move(cb));
+  GatewayConfig node_config = config_;
+  node_config.node_id = node_id;
+  auto node = CreateGatewayNode(node_config, std::move(cb));
   if (!node) {
     return Unexpected(StartError{kExitFailure, "object dictionary could not be built"});
   }
-  d->node_ = std::move(node).value();
-
-  if (config.backend == "sim") {
-    // The simulated axis runs in-process in real time: the loop's deadline drives AdvanceTo.
-    d->sim_ = std::make_unique<SimAxisBackend>(SimAxisBackend::Params{}, Clock::now());
+  a->node = std::move(node).value();
+  if (backend != nullptr) {
     DriveConfig dc;
-    dc.read_only_objects = config.read_only_objects;
-    auto drive = Drive::Create(dc, *d->sim_);
+    dc.read_only_objects = config_.read_only_objects;
+    auto drive = Drive::Create(dc, *backend);
     if (!drive) {
       return Unexpected(
           StartError{kExitFailure, "drive: " + std::string(lm629::Describe(drive.error()))});
     }
-    d->drive_ = std::move(drive).value();
+    a->drive = std::move(drive).value();
   }
-
-  if (!config.store_path.empty()) {
-    auto blob = ReadWholeFile(config.store_path);
+  if (!a->store_path.empty()) {
+    auto blob = ReadWholeFile(a->store_path);
     if (blob) {
-      auto loaded = d->node_->LoadStoredParameters(blob.value());
+      auto loaded = a->node->LoadStoredParameters(blob.value());
       if (loaded) {
-        Log(LogLevel::kInfo, "loaded stored parameters from {}", config.store_path);
+        Log(LogLevel::kInfo, "loaded stored parameters from {}", a->store_path);
       } else {
         Log(LogLevel::kWarning,
             "refused stored parameters in {} ({}); using defaults",
-            config.store_path,
+            a->store_path,
             Describe(loaded.error()));
       }
     } else if (blob.error().err != ENOENT) {
@@ -141,16 +132,63 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
           blob.error().Describe());
     }
   }
+  return axis;
+}
+
+Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const GatewayConfig& config) {
+  auto serial_spec = ParseSerialBackend(config.backend);
+  if (!serial_spec)
+    return Unexpected(StartError{kExitUsage, serial_spec.error()});
+  if (config.backend != "none" && config.backend != "sim" && !serial_spec.value()) {
+    return Unexpected(StartError{
+        kExitUsage,
+        "backend '" + config.backend + "' is not one of none, sim, serial:DEVICE[@BAUD]"});
+  }
+  if (serial_spec.value()) {
+    if (auto id2 = SecondNodeId(config); !id2)
+      return Unexpected(StartError{kExitUsage, id2.error()});
+  }
+  std::unique_ptr<Daemon> d(new Daemon(config));
+  auto loop = EventLoop::Create();
+  if (!loop)
+    return Unexpected(StartError{kExitFailure, loop.error().Describe()});
+  d->loop_ = std::move(loop).value();
+
+  auto bus = SocketCanBus::Open(config.can_interface, BusOptions());
+  if (!bus) {
+    return Unexpected(StartError{kExitUnavailable, "CAN interface: " + bus.error().Describe()});
+  }
+
+  Daemon* self = d.get();
+  AxisBackend* backend = nullptr;
+  if (config.backend == "sim") {
+    // The simulated axis runs in-process in real time: the loop's deadline drives AdvanceTo.
+    d->sim_ = std::make_unique<SimAxisBackend>(SimAxisBackend::Params{}, Clock::now());
+    backend = d->sim_.get();
+  } else if (const std::optional<SerialBackendSpec>& spec = serial_spec.value(); spec) {
+    // The link's timers share the loop's one deadline (ArmDeadline); the hub owns the client's
+    // callbacks and wakes the loop when a reply or telemetry needs the drives.
+    SerialLinkConfig sc;
+    sc.path = spec->path;
+    sc.baud = spec->baud;
+    d->serial_ = std::make_unique<SerialLink>(*d->loop_, sc);
+    SerialAxisHub::Params hp;
+    hp.telemetry_rate_hz = SerialAxisHub::RateForBaud(spec->baud);
+    d->hub_ = std::make_unique<SerialAxisHub>(d->serial_->client(), hp);
+    d->hub_->set_wake([self] { self->loop_->SetDeadline(Clock::now()); });
+    backend = &d->hub_->backend(0);
+  }
+  auto axis = d->CreateAxis(config.node_id, 0, config.store_path, backend);
+  if (!axis)
+    return Unexpected(axis.error());
+  d->axes_.push_back(std::move(axis).value());
 
   if (auto r = d->AttachBus(std::move(bus).value()); !r) {
     return Unexpected(StartError{kExitFailure, r.error().Describe()});
   }
   d->loop_->OnDeadline([self] { self->OnDeadline(); });
-  if (auto r = d->loop_->HandleSignals({SIGINT, SIGTERM},
-                                       [self](int signo) {
-                                         Log(LogLevel::kNotice, "signal {}: stopping", signo);
-                                         self->loop_->Stop();
-                                       });
+  if (auto r =
+          d->loop_->HandleSignals({SIGINT, SIGTERM}, [self](int signo) { self->OnSignal(signo); });
       !r) {
     return Unexpected(StartError{kExitFailure, r.error().Describe()});
   }
@@ -159,6 +197,99 @@ Result<std::unique_ptr<Daemon>, Daemon::StartError> Daemon::Create(const Gateway
     d->watchdog_period_ = std::chrono::microseconds(watchdog_usec / 2);
   }
   return d;
+}
+
+void Daemon::MaybeAddSecondAxis(EventLoop::TimePoint now) {
+  if (!hub_ || axes_.size() > 1 || !started_ || shutdown_deadline_)
+    return;
+  const std::optional<uint8_t> chips = hub_->device_chip_count();
+  if (!chips || *chips < 2)
+    return;
+  const uint8_t id2 = SecondNodeId(config_).value();  // checked in Create
+  const std::string store = config_.store_path.empty() ? "" : config_.store_path + ".chip1";
+  auto axis = CreateAxis(id2, 1, store, &hub_->backend(1));
+  if (!axis) {
+    Log(LogLevel::kError, "second axis (chip 1): {}", axis.error().message);
+    return;
+  }
+  Axis& a = *axis.value();
+  axes_.push_back(std::move(axis).value());
+  a.node->Start(now);
+  a.drive->Attach(*a.node, now);
+  RefreshFilters();
+  Log(LogLevel::kNotice,
+      "node {} up on {} (backend {}, chip 1: the device reports 2 LM629s)",
+      static_cast<int>(a.node_id),
+      config_.can_interface,
+      config_.backend);
+}
+
+void Daemon::LogLinkChanges() {
+  if (hub_->device_resets() != logged_device_resets_) {
+    logged_device_resets_ = hub_->device_resets();
+    Log(LogLevel::kWarning,
+        "serial link: the device rebooted (reset {}): chips are re-initialised (fault 0x5000)",
+        logged_device_resets_);
+  }
+  if (hub_->connections() != logged_connections_) {
+    logged_connections_ = hub_->connections();
+    const auto& info = serial_->client().device_info();
+    if (info) {
+      Log(LogLevel::kNotice,
+          "serial link: connected (firmware {}.{}.{}, {} chip(s), clock {} Hz, telemetry {} Hz)",
+          static_cast<int>(info->firmware_major),
+          static_cast<int>(info->firmware_minor),
+          static_cast<int>(info->firmware_patch),
+          static_cast<int>(info->chip_count),
+          info->chip_clock_hz,
+          hub_->params().telemetry_rate_hz);
+    }
+  }
+}
+
+void Daemon::OnSignal(int signo) {
+  const auto now = Clock::now();
+  if (shutdown_deadline_) {
+    Log(LogLevel::kNotice, "signal {} again: exiting without waiting for the drives", signo);
+    loop_->Stop();
+    return;
+  }
+  Log(LogLevel::kNotice,
+      "signal {}: stopping (quick stop, motor off; at most {} ms)",
+      signo,
+      kShutdownTimeout.count());
+  shutdown_deadline_ = now + kShutdownTimeout;
+  for (auto& a : axes_) {
+    if (a->drive)
+      a->drive->BeginShutdown(now);
+  }
+  RunDrive(now);
+  ArmDeadline();
+}
+
+void Daemon::CheckShutdown(EventLoop::TimePoint now) {
+  if (!shutdown_deadline_ || loop_ == nullptr)
+    return;
+  std::string done, pending;
+  for (auto& a : axes_) {
+    if (!a->drive)
+      continue;
+    std::string& list = a->drive->shutdown_complete() ? done : pending;
+    list += (list.empty() ? "" : ", ") + fmt::format("node {}", static_cast<int>(a->node_id));
+  }
+  if (pending.empty()) {
+    Log(LogLevel::kNotice,
+        "shutdown complete: motor off confirmed on {}",
+        done.empty() ? std::string("no axis (no motion backend)") : done);
+    loop_->Stop();
+  } else if (now >= *shutdown_deadline_) {
+    Log(LogLevel::kWarning,
+        "shutdown timed out after {} ms: motor off not confirmed on {}{}",
+        kShutdownTimeout.count(),
+        pending,
+        done.empty() ? "" : " (confirmed on " + done + ")");
+    loop_->Stop();
+  }
 }
 
 Result<void, SysError> Daemon::AttachBus(std::unique_ptr<SocketCanBus> bus) {
@@ -172,14 +303,18 @@ Result<void, SysError> Daemon::AttachBus(std::unique_ptr<SocketCanBus> bus) {
 
 int Daemon::Run() {
   const auto start = Clock::now();
-  node_->Start(start);
-  if (drive_)
-    drive_->Attach(*node_, start);
+  Axis& first = *axes_.front();
+  first.node->Start(start);
+  if (first.drive)
+    first.drive->Attach(*first.node, start);
+  started_ = true;
+  if (serial_)
+    serial_->Start();
   Log(LogLevel::kNotice,
       "node {} up on {} (backend {})",
       static_cast<int>(config_.node_id),
       config_.can_interface,
-      drive_ ? config_.backend : std::string("none: communication only"));
+      first.drive ? config_.backend : std::string("none: communication only"));
   sd_notify(0, "READY=1\nSTATUS=CANopen node running");
   if (watchdog_period_.count() > 0)
     watchdog_at_ = Clock::now();
@@ -196,6 +331,35 @@ int Daemon::Run() {
       stats_.bus_errors,
       stats_.reopens,
       loop_->wakeups());
+  if (serial_) {
+    const LinkStats& ls = serial_->client().stats();
+    Log(LogLevel::kNotice,
+        "serial link: state={} opens={} bytes_in={} bytes_out={} frames_in={} hello_sent={} "
+        "boot_announcements={} device_resets={} requests={} completed={} retries={} "
+        "timeouts={} device_errors={} telemetry_frames={} telemetry_lost={} crc_errors={} "
+        "framing_errors={} duplicates={} bad_messages={} rtt_p50_us={} rtt_p99_us={}",
+        Describe(serial_->client().state()),
+        serial_->opens(),
+        ls.bytes_in,
+        ls.bytes_out,
+        ls.frames_in,
+        ls.hello_sent,
+        ls.boot_announcements,
+        ls.device_resets,
+        ls.requests,
+        ls.completed,
+        ls.retries,
+        ls.timeouts,
+        ls.device_errors,
+        ls.telemetry_frames,
+        ls.telemetry_lost,
+        ls.crc_errors,
+        ls.framing_errors,
+        ls.duplicates,
+        ls.bad_messages,
+        serial_->client().RttPercentile(0.5).value_or(LinkDuration{}).count(),
+        serial_->client().RttPercentile(0.99).value_or(LinkDuration{}).count());
+  }
   if (!r) {
     Log(LogLevel::kError, "event loop failed: {}", r.error().Describe());
     return kExitFailure;
@@ -252,7 +416,8 @@ void Daemon::OnCanEvents(uint32_t events) {
     if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) {
       ++stats_.frames_in;
       const auto now = Clock::now();
-      node_->OnFrame(f->frame, now);
+      for (auto& a : axes_)
+        a->node->OnFrame(f->frame, now);
       RunDrive(now);  // a controlword written by this frame acts before the next one
     } else if (auto* e = std::get_if<CanErrorReport>(&*ev.value())) {
       ++stats_.bus_errors;
@@ -265,10 +430,18 @@ void Daemon::OnCanEvents(uint32_t events) {
 }
 
 void Daemon::RefreshFilters() {
-  if (!bus_ || !node_)
+  if (!bus_ || axes_.empty())
     return;
+  // The union of every node's COB-IDs (NMT 0x000 and SYNC are common to both).
+  std::vector<uint32_t> ids;
+  for (auto& a : axes_) {
+    for (uint32_t id : a->node->ReceiveCanIds())
+      ids.push_back(id);
+  }
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
   std::vector<CanFilter> wanted;
-  for (uint32_t id : node_->ReceiveCanIds())
+  for (uint32_t id : ids)
     wanted.push_back(CanFilter{id, 0x7FF, false});
   auto same = [](const CanFilter& a, const CanFilter& b) {
     return a.id == b.id && a.mask == b.mask && a.extended == b.extended;
@@ -322,24 +495,50 @@ void Daemon::OnDeadline() {
     sd_notify(0, "WATCHDOG=1");
     watchdog_at_ = now + watchdog_period_;
   }
+  if (serial_)
+    serial_->Tick();  // the link's timers (it checks what is due)
   RunDrive(now);
-  node_->Tick(now);
+  for (auto& a : axes_)
+    a->node->Tick(now);
   ArmDeadline();
 }
 
 void Daemon::RunDrive(EventLoop::TimePoint now) {
   if (sim_)
     sim_->AdvanceTo(now);
-  if (drive_)
-    drive_->Tick(now);
+  if (hub_) {
+    hub_->Poll(now);  // completions, events, telemetry-driven link state
+    LogLinkChanges();
+    MaybeAddSecondAxis(now);
+  }
+  for (auto& a : axes_) {
+    if (a->drive)
+      a->drive->Tick(now);
+  }
+  if (hub_) {
+    hub_->Poll(now);  // hands what the drives submitted to the link
+    serial_->Flush();
+  }
+  CheckShutdown(now);
 }
 
 void Daemon::ArmDeadline() {
-  EventLoop::TimePoint next = node_->NextDeadline();
-  if (drive_)
-    next = std::min(next, drive_->NextDeadline());
+  EventLoop::TimePoint next = EventLoop::TimePoint::max();
+  for (auto& a : axes_) {
+    next = std::min(next, a->node->NextDeadline());
+    if (a->drive)
+      next = std::min(next, a->drive->NextDeadline());
+  }
   if (sim_)
     next = std::min(next, sim_->NextDeadline());
+  if (serial_) {
+    if (auto t = serial_->NextDeadline())
+      next = std::min(next, *t);
+  }
+  if (hub_ && hub_->has_work())
+    next = std::min(next, Clock::now());
+  if (shutdown_deadline_)
+    next = std::min(next, *shutdown_deadline_);
   if (reopen_at_)
     next = std::min(next, *reopen_at_);
   if (watchdog_at_)

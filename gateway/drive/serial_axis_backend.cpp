@@ -1,0 +1,373 @@
+#include "gateway/drive/serial_axis_backend.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "lm629/commands.h"
+#include "protocol/result.h"
+
+namespace tvs::gateway {
+
+namespace {
+
+using lm629::BusOpKind;
+using lm629::Lm629Error;
+using protocol::link::ErrorCode;
+
+// Reset-complete value of the status byte, masked (reference/lm629.md §2.5; as kWaitReset).
+constexpr uint8_t kResetMask = 0xBF;
+constexpr uint8_t kResetDone = 0x84;
+
+Lm629Error ToLm629Error(const LinkFailure& f) {
+  switch (f.error) {
+    case LinkError::kDeviceError:
+      switch (f.device_code) {
+        case ErrorCode::kChipBusyTimeout:
+          return Lm629Error::kBusyTimeout;
+        case ErrorCode::kBadChipIndex:
+          return Lm629Error::kLinkError;  // the chip is not fitted: unreachable
+        default:
+          return Lm629Error::kProtocolError;
+      }
+    case LinkError::kBadReply:
+    case LinkError::kBadRequest:
+      return Lm629Error::kProtocolError;
+    case LinkError::kTimeout:
+    case LinkError::kNotConnected:
+    case LinkError::kReset:
+    case LinkError::kQueueFull:
+      return Lm629Error::kLinkError;
+  }
+  return Lm629Error::kLinkError;
+}
+
+lm629::BusBatch StatusPollBatch() {
+  lm629::BusBatch b;
+  b.Push(BusOpKind::kReadStatus);
+  return b;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+// SerialAxisBackend
+// ---------------------------------------------------------------------------------------
+
+void SerialAxisBackend::DoSubmit(const lm629::BusBatch& batch, Completion done) {
+  auto job = std::make_shared<Job>();
+  job->batch = batch;
+  job->done = std::move(done);
+  for (const lm629::BusOp& op : batch.ops()) {
+    if (op.kind == BusOpKind::kWaitReset) {
+      job->split = true;
+      continue;
+    }
+    (job->split ? job->rest : job->head).Push(op.kind, op.byte);
+  }
+  const auto rest = job->rest.ops();
+  if (job->split && rest.size() >= 2 && rest[rest.size() - 2].kind == BusOpKind::kWaitNotBusy &&
+      rest.back().kind == BusOpKind::kReadStatus) {
+    lm629::BusBatch trimmed;
+    for (size_t i = 0; i + 2 < rest.size(); ++i)
+      trimmed.Push(rest[i].kind, rest[i].byte);
+    job->rest = trimmed;
+    job->final_status_read = true;
+  }
+  jobs_.push_back(std::move(job));
+  hub_.work_ = true;  // handed to the link at the next Poll (it has `now`)
+}
+
+void SerialAxisBackend::Transact(const std::shared_ptr<Job>& job,
+                                 const lm629::BusBatch& batch,
+                                 TimePoint now) {
+  const Phase sent_phase = job->phase;
+  auto r = hub_.client_.Transact(
+      chip_,
+      batch,
+      now,
+      [this, job, sent_phase](Result<std::span<const uint8_t>, LinkFailure> result) {
+        hub_.Wake();
+        if (!result.has_value()) {
+          job->error = ToLm629Error(result.error());
+          job->phase = Phase::kDone;
+          return;
+        }
+        if (sent_phase == Phase::kPolling || sent_phase == Phase::kFinalPolling) {
+          job->polled_status = result->empty() ? std::optional<uint8_t>() : (*result)[0];
+          job->phase = sent_phase == Phase::kPolling ? Phase::kPollReady : Phase::kFinalPollReady;
+          return;
+        }
+        for (uint8_t byte : *result)
+          job->reply.Push(byte);
+        if (sent_phase == Phase::kHead) {
+          job->phase = Phase::kPollReady;
+        } else if (job->final_status_read) {
+          job->polled_status.reset();
+          job->phase = Phase::kFinalPollReady;
+        } else {
+          job->phase = Phase::kDone;
+        }
+      });
+  if (!r.has_value()) {
+    // Refused at once: completes (kLinkError) at the next Poll, never inside Submit. The client
+    // refuses a chip the device does not have as kBadRequest: that chip is unreachable.
+    const std::optional<uint8_t> chips = hub_.device_chip_count();
+    const bool not_fitted = chips && chip_ >= *chips;
+    job->error = not_fitted ? Lm629Error::kLinkError : ToLm629Error(r.error());
+    job->phase = Phase::kDone;
+    hub_.work_ = true;
+  }
+}
+
+void SerialAxisBackend::StartJobs(TimePoint now) {
+  for (const std::shared_ptr<Job>& job : jobs_) {
+    switch (job->phase) {
+      case Phase::kWaiting:
+        if (!job->split) {
+          job->phase = Phase::kRest;
+          Transact(job, job->batch, now);
+          continue;
+        }
+        job->phase = Phase::kHead;
+        Transact(job, job->head, now);
+        return;  // nothing after a split batch starts before it finished
+      case Phase::kPollReady:
+        if (!job->poll_deadline)
+          job->poll_deadline = now + hub_.params_.reset_poll_limit;
+        if (job->polled_status && (*job->polled_status & kResetMask) == kResetDone) {
+          job->phase = Phase::kRest;
+          Transact(job, job->rest, now);
+        } else if (now >= *job->poll_deadline) {
+          job->error = Lm629Error::kResetFailed;
+          job->phase = Phase::kDone;
+          hub_.work_ = true;
+        } else {
+          job->phase = Phase::kPolling;
+          Transact(job, StatusPollBatch(), now);
+        }
+        return;
+      case Phase::kFinalPollReady:
+        if (job->polled_status && (*job->polled_status & lm629::kStatusBusy) == 0) {
+          job->reply.Push(*job->polled_status);
+          job->phase = Phase::kDone;
+          hub_.work_ = true;
+        } else if (now >= *job->poll_deadline) {
+          job->error = Lm629Error::kBusyTimeout;
+          job->phase = Phase::kDone;
+          hub_.work_ = true;
+        } else {
+          job->phase = Phase::kFinalPolling;
+          Transact(job, StatusPollBatch(), now);
+        }
+        return;
+      case Phase::kHead:
+      case Phase::kPolling:
+      case Phase::kFinalPolling:
+        return;
+      case Phase::kRest:
+        if (job->split)
+          return;
+        continue;
+      case Phase::kDone:
+        continue;
+    }
+  }
+}
+
+void SerialAxisBackend::DeliverDone() {
+  // In submission order: a finished batch waits for the ones before it.
+  while (!jobs_.empty() && jobs_.front()->phase == Phase::kDone) {
+    std::shared_ptr<Job> job = std::move(jobs_.front());
+    jobs_.pop_front();
+    Result<lm629::BusReply, Lm629Error> result =
+        job->error ? Result<lm629::BusReply, Lm629Error>(Unexpected(*job->error))
+                   : Result<lm629::BusReply, Lm629Error>(job->reply);
+    if (result.has_value())
+      ++stats_.batches_ok;
+    else
+      ++stats_.batches_failed;
+    if (job->done)
+      job->done(std::move(result));  // may Submit(): that job starts at the next Poll
+  }
+}
+
+void SerialAxisBackend::OnSample(const protocol::link::ChipSample& s,
+                                 uint32_t device_time_us,
+                                 TimePoint at) {
+  AxisTelemetry t;
+  t.sampled_at = at;
+  t.real_position_counts = s.real_position_counts;
+  t.desired_position_counts = s.desired_position_counts;
+  t.status = s.status;
+  t.signals = s.signals;
+  t.sequence = ++sequence_;
+  const uint32_t dt_us = previous_ ? device_time_us - previous_->device_time_us : 0;  // wraps
+  if (previous_ && dt_us > 0) {
+    // 16.16 counts/sample = dRDDP * 65536 * sample period / dt.
+    const double dp = static_cast<double>(static_cast<int64_t>(s.desired_position_counts) -
+                                          previous_->desired_position_counts);
+    const double w = dp * 65536.0 * hub_.SamplePeriodUs() / static_cast<double>(dt_us);
+    t.desired_velocity_word = static_cast<int32_t>(
+        std::clamp(std::lround(w), static_cast<long>(INT32_MIN), static_cast<long>(INT32_MAX)));
+  } else if (previous_ && published_) {
+    t.desired_velocity_word = published_->desired_velocity_word;
+  } else {
+    t.desired_velocity_word = static_cast<int32_t>(s.real_velocity_counts_per_sample) * 65536;
+  }
+  previous_ = Previous{s.desired_position_counts, device_time_us};
+  published_ = t;
+  seen_telemetry_ = true;
+  ++stats_.telemetry_snapshots;
+}
+
+void SerialAxisBackend::SetLinkLost(bool lost, TimePoint at) {
+  if (lost == link_lost_)
+    return;
+  link_lost_ = lost;
+  Emit(lost ? AxisEventKind::kLinkLost : AxisEventKind::kLinkRestored, at);
+}
+
+// ---------------------------------------------------------------------------------------
+// SerialAxisHub
+// ---------------------------------------------------------------------------------------
+
+uint16_t SerialAxisHub::RateForBaud(uint32_t baud) {
+  if (baud >= 500000)
+    return 500;
+  if (baud >= 250000)
+    return 200;
+  return 100;
+}
+
+SerialAxisHub::SerialAxisHub(LinkClient& client, const Params& params)
+    : client_(client), params_(params) {
+  for (uint8_t chip = 0; chip < backends_.size(); ++chip)
+    backends_[chip].reset(new SerialAxisBackend(*this, chip));
+  for (auto& b : backends_)
+    b->link_lost_ = true;  // until the first handshake: kLinkRestored then
+  client_.OnEvent([this](LinkEvent e) { OnLinkEvent(e); });
+  client_.OnTelemetry([this](const protocol::link::Telemetry& t) { OnTelemetryFrame(t); });
+}
+
+SerialAxisHub::~SerialAxisHub() {
+  client_.OnEvent(nullptr);
+  client_.OnTelemetry(nullptr);
+}
+
+SerialAxisBackend& SerialAxisHub::backend(uint8_t chip) {
+  GW_CHECK(chip < backends_.size());
+  return *backends_[chip];
+}
+
+std::optional<uint8_t> SerialAxisHub::device_chip_count() const {
+  if (connections_ == 0 || !client_.device_info())
+    return std::nullopt;
+  return client_.device_info()->chip_count;
+}
+
+double SerialAxisHub::SamplePeriodUs() const {
+  uint32_t clock = params_.chip_clock_hz;
+  if (client_.device_info() && client_.device_info()->chip_clock_hz > 0)
+    clock = client_.device_info()->chip_clock_hz;
+  return 2048.0 * 1e6 / static_cast<double>(clock);  // reference/lm629.md: 2048 clocks/sample
+}
+
+void SerialAxisHub::Wake() {
+  work_ = true;
+  if (wake_)
+    wake_();
+}
+
+void SerialAxisHub::OnLinkEvent(LinkEvent e) {
+  switch (e) {
+    case LinkEvent::kConnected:
+      ++connections_;
+      enable_telemetry_ = true;
+      ready_since_.reset();  // set at the next Poll (it has the time)
+      if (chip_reset_pending_) {
+        chip_reset_pending_ = false;
+        emit_chip_reset_ = true;
+      }
+      for (auto& b : backends_)
+        b->ClearTelemetryHistory();
+      break;
+    case LinkEvent::kDeviceReset:
+      ++device_resets_;
+      chip_reset_pending_ = true;
+      ready_since_.reset();
+      // The last snapshot stays (it ages): dropping it would make the drive see "no telemetry
+      // for long" and fault 0x7500 before the handshake completes and kChipReset arrives.
+      for (auto& b : backends_)
+        b->ClearTelemetryHistory();
+      break;
+    case LinkEvent::kSuspect:
+    case LinkEvent::kIncompatible:
+    case LinkEvent::kDisconnected:
+      ready_since_.reset();
+      break;
+  }
+  Wake();
+}
+
+void SerialAxisHub::OnTelemetryFrame(const protocol::link::Telemetry& t) {
+  for (uint8_t i = 0; i < t.sample_count && i < protocol::link::kMaxChips; ++i) {
+    const protocol::link::ChipSample& s = t.samples[i];
+    if (s.error != protocol::link::ErrorCode::kNone || s.chip >= backends_.size())
+      continue;
+    const std::optional<TelemetryEntry> entry = client_.LastTelemetry(s.chip);
+    const TimePoint at = entry ? entry->received_at : now_;
+    backends_[s.chip]->OnSample(s, t.device_time_us, at);
+  }
+  Wake();
+}
+
+void SerialAxisHub::Poll(TimePoint now) {
+  now_ = std::max(now_, now);
+  work_ = false;
+  const bool ready = client_.state() == LinkState::kReady;
+  if (ready && !ready_since_)
+    ready_since_ = now_;
+
+  if (ready && enable_telemetry_) {
+    auto r = client_.SetTelemetry(
+        true,
+        params_.telemetry_rate_hz,
+        now_,
+        [this](Result<protocol::link::TelemetryControlReply, LinkFailure> reply) {
+          if (reply.has_value())
+            telemetry_settings_ = *reply;
+          else
+            enable_telemetry_ = true;  // try again at the next Poll
+          Wake();
+        });
+    enable_telemetry_ = !r.has_value();
+  }
+
+  // Link state per chip, before the completions: a drive sees kLinkLost before the
+  // kLinkError completions it causes.
+  for (auto& b : backends_) {
+    bool lost = client_.suspect() || (!ready && !chip_reset_pending_);
+    if (ready && ready_since_) {
+      TimePoint last_good = *ready_since_;
+      const std::optional<TelemetryEntry> e = client_.LastTelemetry(b->chip());
+      if (e)
+        last_good = std::max(last_good, e->received_at);
+      lost = lost || now_ - last_good > params_.telemetry_stale_after;
+    }
+    if (emit_chip_reset_) {
+      b->SetLinkLost(false, now_);
+      b->Emit(AxisEventKind::kChipReset, now_);
+    }
+    b->SetLinkLost(lost, now_);
+  }
+  emit_chip_reset_ = false;
+
+  for (auto& b : backends_) {
+    b->StartJobs(now_);
+    b->DeliverDone();
+    b->StartJobs(now_);  // what the completions submitted, and the next split phase
+  }
+}
+
+}  // namespace tvs::gateway

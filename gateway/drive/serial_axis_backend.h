@@ -1,0 +1,194 @@
+// SerialAxisBackend: the AxisBackend of one LM629 behind the serial link (`tvs-gatewayd
+// --backend serial:PATH[@BAUD]`), and SerialAxisHub, the one owner of the LinkClient's event
+// and telemetry callbacks that serves one backend per chip (the Arduino carries 1 or 2 LM629s;
+// docs/cia402.md "Serial backend").
+//
+// No I/O and no clock: the hub is driven by Poll(now) (the daemon calls it before and after
+// Drive::Tick, tests from a fake-clock pump). Link callbacks (which run inside the client's
+// OnBytes/Tick) only record what happened and call the wake hook; batches are handed to the
+// link, completions, events and reset polling all run inside Poll(). So a completion never runs
+// inside Submit(), nor re-enters the LinkClient from its own callback.
+//
+// Mapping of the link to the axis seam:
+//  * Submit -> LinkClient::Transact(chip, batch). Refused at once (kNotConnected, kQueueFull)
+//    -> kLinkError at the next Poll. Failures: kTimeout/kReset/kNotConnected/kQueueFull ->
+//    kLinkError; device kChipBusyTimeout -> kBusyTimeout; device kBadChipIndex (chip not
+//    fitted) -> kLinkError; kBadReply, kBadRequest and the other device errors ->
+//    kProtocolError.
+//  * A batch with kWaitReset (lm629::MakeResetBatch) cannot go over the link as one
+//    transaction: it is split at the wait. The part before runs, then the status byte is read
+//    with one-op transactions until (s & 0xBF) == 0x84 (reference/lm629.md §2.5), for at most
+//    Params::reset_poll_limit (else kResetFailed), then the rest runs. No other batch of the
+//    same chip starts in between (a later batch waits for the split one to finish). Its final
+//    "wait-not-busy + status read" is done the same way (polls until bit 0 is clear), because
+//    the link's status read does not wait and would show RSTI still busy.
+//  * Telemetry: the link's ChipSample has RDRP, RDDP, RDRV (integer), status and signals, but
+//    no RDDV. AxisTelemetry::desired_velocity_word is derived from the change of RDDP between
+//    two consecutive samples over the device clock (device_time_us), in 16.16 counts/sample:
+//    exactly 0 while RDDP does not move (the drive's standstill test). UNCERTAIN (docs/cia402.md
+//    "Serial backend"): it is the mean over one telemetry period, not the chip's instantaneous
+//    value; the first sample after a (re)connect uses RDRV * 65536.
+//  * Events: kDisconnected, kSuspect, or no telemetry for Params::telemetry_stale_after while
+//    the link is ready -> kLinkLost (once); a reply, fresh telemetry or a new handshake ->
+//    kLinkRestored. kDeviceReset (the Mega rebooted) -> kChipReset once the new handshake
+//    completed. UNCERTAIN: the LM629s keep running through an Arduino reset
+//    (docs/firmware.md), but the batches in flight were lost without knowing whether they
+//    ran, so the drive treats it as a chip reset (fault 0x5000, re-initialisation); see
+//    docs/faults.md "Arduino reset".
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <optional>
+
+#include "gateway/drive/axis.h"
+#include "gateway/link_client.h"
+#include "lm629/bus_ops.h"
+
+namespace tvs::gateway {
+
+class SerialAxisHub;
+
+class SerialAxisBackend final : public AxisBackend {
+ public:
+  uint8_t chip() const { return chip_; }
+
+ private:
+  friend class SerialAxisHub;
+  enum class Phase : uint8_t {
+    kWaiting,         // not handed to the link yet
+    kHead,            // (split reset batch) part before kWaitReset in flight
+    kPollReady,       // (split) next status poll to send
+    kPolling,         // (split) status poll in flight
+    kRest,            // (split) part after kWaitReset in flight; or a whole batch in flight
+    kFinalPollReady,  // (split) status poll for the final "wait + status read" to send
+    kFinalPolling,    // (split) that poll in flight
+    kDone,            // result set, completion not delivered yet
+  };
+  struct Job {
+    lm629::BusBatch batch;
+    Completion done;
+    Phase phase = Phase::kWaiting;
+    bool split = false;  // has a kWaitReset
+    // (split) the batch ends with wait-not-busy + status read: the link's status read does not
+    // wait, so the backend polls until not busy and returns that byte.
+    bool final_status_read = false;
+    lm629::BusBatch head, rest;
+    lm629::BusReply reply;  // bytes collected so far
+    std::optional<uint8_t> polled_status;
+    std::optional<TimePoint> poll_deadline;
+    std::optional<lm629::Lm629Error> error;
+  };
+
+  SerialAxisBackend(SerialAxisHub& hub, uint8_t chip) : hub_(hub), chip_(chip) {}
+
+  void DoSubmit(const lm629::BusBatch& batch, Completion done) override;
+  std::optional<AxisTelemetry> DoTelemetry() const override { return published_; }
+  size_t DoPending() const override { return jobs_.size(); }
+  AxisLinkStats DoLinkStats() const override { return stats_; }
+
+  // Hub side.
+  void StartJobs(TimePoint now);
+  void DeliverDone();
+  void Transact(const std::shared_ptr<Job>& job, const lm629::BusBatch& batch, TimePoint now);
+  void OnSample(const protocol::link::ChipSample& s, uint32_t device_time_us, TimePoint at);
+  void ClearTelemetryHistory() { previous_.reset(); }
+  void SetLinkLost(bool lost, TimePoint at);
+
+  SerialAxisHub& hub_;
+  uint8_t chip_;
+  std::deque<std::shared_ptr<Job>> jobs_;
+  std::optional<AxisTelemetry> published_;
+  struct Previous {
+    int32_t desired_position_counts;
+    uint32_t device_time_us;
+  };
+  std::optional<Previous> previous_;
+  uint32_t sequence_ = 0;
+  bool link_lost_ = false;
+  bool seen_telemetry_ = false;
+  AxisLinkStats stats_;
+};
+
+class SerialAxisHub {
+ public:
+  struct Params {
+    /// Telemetry stream rate asked for on every kConnected (1..1000 Hz). 500 Hz matches the
+    /// sim backend's 2 ms snapshots; RateForBaud() gives what a slower line carries.
+    uint16_t telemetry_rate_hz = 500;
+    /// No sample for this long while the link is ready -> kLinkLost (the drive's own stale
+    /// check, DriveConfig::telemetry_stale_after, uses the same 100 ms).
+    Duration telemetry_stale_after = std::chrono::milliseconds(100);
+    /// Bound of the reset-complete poll of a split RESET batch (datasheet: reset completes in
+    /// 1.5 ms; 20 ms covers a busy link) -> kResetFailed.
+    Duration reset_poll_limit = std::chrono::milliseconds(20);
+    /// LM629 sample period for the RDDV derivation until the hello reply gives the chip clock.
+    uint32_t chip_clock_hz = 8000000;
+  };
+
+  /// A telemetry rate the line can carry with 2 chips at `baud` (8N1): 500 Hz from 500 kBd,
+  /// 200 Hz at 250 kBd, 100 Hz below. A 2-chip frame is about 45 bytes on the wire.
+  static uint16_t RateForBaud(uint32_t baud);
+
+  /// Takes over `client`'s OnEvent and OnTelemetry handlers; `client` must outlive the hub.
+  SerialAxisHub(LinkClient& client, const Params& params);
+  SerialAxisHub(const SerialAxisHub&) = delete;
+  SerialAxisHub& operator=(const SerialAxisHub&) = delete;
+  ~SerialAxisHub();
+
+  /// The backend of `chip` (0 or 1; GW_CHECK). Both exist from construction; a chip the device
+  /// does not have answers every batch with kLinkError.
+  SerialAxisBackend& backend(uint8_t chip);
+
+  /// Hands waiting batches to the link, steps reset polls, delivers completions and events,
+  /// enables telemetry after a handshake, checks telemetry age. Call before and after
+  /// Drive::Tick(now) (the second call sends what the drive just submitted).
+  void Poll(TimePoint now);
+  /// True when Poll() has something to do right now (a callback recorded work).
+  bool has_work() const { return work_; }
+  /// Called (from inside LinkClient callbacks) whenever Poll() has new work: the daemon arms
+  /// its deadline for "now".
+  void set_wake(std::function<void()> wake) { wake_ = std::move(wake); }
+
+  /// The device's chip count once a handshake completed.
+  std::optional<uint8_t> device_chip_count() const;
+  /// Every kConnected so far (a reconnect counts again).
+  uint32_t connections() const { return connections_; }
+  /// Arduino reboots seen (kDeviceReset).
+  uint32_t device_resets() const { return device_resets_; }
+  /// The settings the device confirmed for the telemetry stream, after the last kConnected.
+  std::optional<protocol::link::TelemetryControlReply> telemetry_settings() const {
+    return telemetry_settings_;
+  }
+
+  LinkClient& client() { return client_; }
+  const Params& params() const { return params_; }
+
+ private:
+  friend class SerialAxisBackend;
+  void OnLinkEvent(LinkEvent e);
+  void OnTelemetryFrame(const protocol::link::Telemetry& t);
+  void Wake();
+  double SamplePeriodUs() const;
+
+  LinkClient& client_;
+  Params params_;
+  std::array<std::unique_ptr<SerialAxisBackend>, protocol::link::kMaxChips> backends_;
+  std::function<void()> wake_;
+  bool work_ = false;
+  bool enable_telemetry_ = false;     // kConnected seen, SetTelemetry not sent yet
+  bool chip_reset_pending_ = false;   // kDeviceReset seen: kChipReset at the next kConnected
+  bool emit_chip_reset_ = false;      // ... and that kConnected came
+  std::optional<bool> link_lost_to_;  // a link event to report at the next Poll
+  std::optional<TimePoint> ready_since_;
+  uint32_t connections_ = 0;
+  uint32_t device_resets_ = 0;
+  std::optional<protocol::link::TelemetryControlReply> telemetry_settings_;
+  TimePoint now_{};
+};
+
+}  // namespace tvs::gateway
