@@ -81,25 +81,22 @@ bool WaitReady(int node) {
   return false;
 }
 
-/// Node 1 alone, for the whole suite; the tests run in order and build on each other's state
-/// (enable before move, disable before a gains write).
+/// A fresh node 1 for every test (ctest runs each test in its own process, so no test may
+/// build on another's state); tests that need Operation Enabled call Enable() first.
 class TvsctlDrive : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    drive_ = StartDrive(1).release();
-    ready_ = WaitReady(1);
+  void SetUp() override {
+    drive_ = StartDrive(1);
+    ASSERT_TRUE(WaitReady(1)) << "tvs-gatewayd node 1 never answered";
   }
-  static void TearDownTestSuite() {
-    delete drive_;
-    drive_ = nullptr;
+  void TearDown() override { drive_.reset(); }
+  static void Enable() {
+    const CmdRun r = Tvsctl({"enable", "1"});
+    ASSERT_EQ(r.status, 0) << r.output;
   }
-  void SetUp() override { ASSERT_TRUE(ready_) << "tvs-gatewayd node 1 never answered"; }
 
-  static Subprocess* drive_;
-  static bool ready_;
+  std::unique_ptr<Subprocess> drive_;
 };
-Subprocess* TvsctlDrive::drive_ = nullptr;
-bool TvsctlDrive::ready_ = false;
 
 TEST_F(TvsctlDrive, Status_AfterStart_SwitchOnDisabledDecoded) {
   const CmdRun r = Tvsctl({"status", "1"});
@@ -145,6 +142,7 @@ TEST_F(TvsctlDrive, Enable_ReachesOperationEnabled) {
 }
 
 TEST_F(TvsctlDrive, GainsWriteWhileEnabled_AbortDecoded) {
+  Enable();
   const CmdRun r = Tvsctl({"gains", "1", "--kp", "500"});
   EXPECT_EQ(r.status, 4);
   EXPECT_EQ(r.output,
@@ -153,6 +151,7 @@ TEST_F(TvsctlDrive, GainsWriteWhileEnabled_AbortDecoded) {
 }
 
 TEST_F(TvsctlDrive, MoveAbsoluteThenRelative_EndsWithinOneCount) {
+  Enable();
   const CmdRun a = Tvsctl({"move", "1", "2048", "--velocity", "1000", "--accel", "10000"});
   ASSERT_EQ(a.status, 0) << a.output;
   EXPECT_THAT(a.output, HasSubstr("node 1: target reached: position "));
@@ -168,6 +167,7 @@ TEST_F(TvsctlDrive, MoveAbsoluteThenRelative_EndsWithinOneCount) {
 }
 
 TEST_F(TvsctlDrive, JogThenStop_ProfileVelocity) {
+  Enable();
   const CmdRun r = Tvsctl({"jog", "1", "300"});
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(r.output, "node 1: target velocity 300 rpm\n");
@@ -179,6 +179,7 @@ TEST_F(TvsctlDrive, JogThenStop_ProfileVelocity) {
 }
 
 TEST_F(TvsctlDrive, Home35And37_HomingAttainedAtZero) {
+  Enable();
   for (const char* method : {"35", "37"}) {
     const CmdRun r = Tvsctl({"home", "1", "--method", method});
     EXPECT_EQ(r.status, 0) << r.output;
@@ -192,6 +193,7 @@ TEST_F(TvsctlDrive, Home35And37_HomingAttainedAtZero) {
 }
 
 TEST_F(TvsctlDrive, MonitorCsv_RowsCarryDecodedState) {
+  Enable();
   const std::string file = kBin + "/tvsctl_drive_monitor.csv";
   const CmdRun r = Tvsctl({"monitor", "1", "--csv", file, "--count", "2", "--period-ms", "50"});
   EXPECT_EQ(r.status, 0) << r.output;
@@ -201,11 +203,12 @@ TEST_F(TvsctlDrive, MonitorCsv_RowsCarryDecodedState) {
   EXPECT_THAT(
       ss.str(),
       MatchesRegex("time_ms,node,statusword,state,mode,target,position,following_error\n"
-                   "([0-9]+,1,0x[0-9A-F]{4},\"Operation enabled\",6,[-0-9]+,[-0-9]+,[-0-9]+\n)"
+                   "([0-9]+,1,0x[0-9A-F]{4},\"Operation enabled\",1,[-0-9]+,[-0-9]+,[-0-9]+\n)"
                    "{2}"));
 }
 
 TEST_F(TvsctlDrive, ExperimentJson_PaperPiMeetsOneCount) {
+  Enable();
   const CmdRun r = Tvsctl({"--json",
                            "experiment",
                            "--node",
@@ -229,6 +232,7 @@ TEST_F(TvsctlDrive, ExperimentJson_PaperPiMeetsOneCount) {
 }
 
 TEST_F(TvsctlDrive, Disable_ReachesSwitchOnDisabled) {
+  Enable();
   const CmdRun r = Tvsctl({"disable", "1"});
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("node 1: Switch on disabled (statusword 0x"));
