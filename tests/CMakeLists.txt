@@ -23,3 +23,24 @@ gw_add_gtest(gatewayd_cia402_vcan_test
 target_compile_definitions(gatewayd_cia402_vcan_test PRIVATE
   GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(gatewayd_cia402_vcan_test tvs-gatewayd)
+
+# End-to-end CiA 402 on vcan (issue #6 item 5): PDOs with SYNC, the paper's 25 moves, faults
+# (sim backend; serial backend over lm629-sim's pty).
+foreach(_gw_e2e pdo_sync paper_moves faults serial_faults)
+  gw_add_gtest(gatewayd_${_gw_e2e}_vcan_test
+    SOURCES vcan/gatewayd_${_gw_e2e}_test.cpp
+    LIBS gw_test_support
+    LABELS vcan)
+  target_compile_definitions(gatewayd_${_gw_e2e}_vcan_test PRIVATE
+    GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  add_dependencies(gatewayd_${_gw_e2e}_vcan_test tvs-gatewayd lm629-sim)
+endforeach()
+
+# tvs-gatewayd --backend serial: over a pty to lm629-sim (2 chips -> nodes 1 and 2) on vcan.
+gw_add_gtest(gatewayd_serial_vcan_test
+  SOURCES vcan/gatewayd_serial_test.cpp
+  LIBS gw_test_support
+  LABELS vcan)
+target_compile_definitions(gatewayd_serial_vcan_test PRIVATE
+  GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(gatewayd_serial_vcan_test tvs-gatewayd lm629-sim)

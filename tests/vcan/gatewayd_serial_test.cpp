@@ -1,0 +1,159 @@
+// tvs-gatewayd --backend serial: end to end on real vcan (label `vcan`: run through
+// tools/vcan-vm): the daemon talks over a pty to lm629-sim (the simulated Arduino running the
+// real firmware core with two simulated LM629 axes); the device's hello reports 2 chips, so
+// chip 1 boots as node 2. The master is cansend/candump, as an EPOS user types it.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "tests/support/subprocess.h"
+#include "tests/support/vcan.h"
+
+namespace tvs {
+namespace {
+
+using testsupport::Candump;
+using testsupport::Cansend;
+using testsupport::Subprocess;
+using namespace std::chrono_literals;
+
+constexpr char kIface[] = "vcan0";
+
+class SerialDriveTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    // The VM's /tmp is private to it, and the repo (with the build dir) is writable: the pty
+    // symlink lives under the build dir.
+    dir_ = std::string(GW_BIN_DIR) + "/../gatewayd_serial_test." + std::to_string(::getpid());
+    ::mkdir(dir_.c_str(), 0700);
+    const std::string tty = dir_ + "/tty";
+    sim_ = std::make_unique<Subprocess>(
+        std::vector<std::string>{std::string(GW_BIN_DIR) + "/lm629-sim",
+                                 "--link",
+                                 tty,
+                                 "--chips",
+                                 "2",
+                                 "--baud",
+                                 "1000000"},
+        /*merge_stderr=*/true);
+    const auto banner = sim_->ReadLine(20s);
+    ASSERT_TRUE(banner.has_value());
+    ASSERT_NE(banner->find("lm629-sim: pty"), std::string::npos) << *banner;
+    gw_ = std::make_unique<Subprocess>(
+        std::vector<std::string>{std::string(GW_BIN_DIR) + "/tvs-gatewayd",
+                                 "--can",
+                                 kIface,
+                                 "--node-id",
+                                 "1",
+                                 "--heartbeat-ms",
+                                 "0",
+                                 "--backend",
+                                 "serial:" + tty + "@1000000"},
+        /*merge_stderr=*/true);
+    ASSERT_EQ(dump_.NextStartingWith("701#", 10s), "701#00");
+    // Node 2 boots once the device's hello reported two chips.
+    ASSERT_EQ(dump_.NextStartingWith("702#", 20s), "702#00");
+  }
+  void TearDown() override {
+    if (HasFailure()) {
+      if (gw_)
+        (void)DaemonLogs("(no such line)", 3s);
+      std::fprintf(stderr, "tvs-gatewayd said:\n%s", log_.c_str());
+      if (sim_) {
+        sim_->Signal(SIGTERM);
+        while (auto line = sim_->ReadLine(3s))
+          std::fprintf(stderr, "lm629-sim: %s\n", line->c_str());
+      }
+    }
+    if (gw_ && gw_->pid() > 0) {
+      gw_->Signal(SIGTERM);
+      (void)gw_->Wait(10s);
+    }
+    if (sim_) {
+      sim_->Signal(SIGTERM);
+      (void)sim_->Wait(10s);
+    }
+    ::rmdir(dir_.c_str());
+  }
+  std::string Sdo(int node, const std::string& data) {
+    const std::string tx = "60" + std::to_string(node) + "#" + data;
+    EXPECT_EQ(Cansend(kIface, tx), 0);
+    return dump_.NextStartingWith("58" + std::to_string(node) + "#", 10s);
+  }
+  int32_t PositionActual() {
+    const std::string r = Sdo(1, "4064600000000000");
+    EXPECT_EQ(r.substr(0, 12), "581#43646000") << r;
+    if (r.size() != 20)
+      return INT32_MIN;
+    uint32_t v = 0;
+    for (int i = 3; i >= 0; --i)
+      v = (v << 8) | std::stoul(r.substr(12 + 2 * i, 2), nullptr, 16);
+    return static_cast<int32_t>(v);
+  }
+  // Reads the daemon's log until a line containing `text` (or its exit).
+  bool DaemonLogs(const std::string& text, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      const auto line = gw_->ReadLine(std::chrono::duration_cast<std::chrono::milliseconds>(
+          end - std::chrono::steady_clock::now()));
+      if (!line)
+        return false;
+      log_ += *line + "\n";
+      if (line->find(text) != std::string::npos)
+        return true;
+    }
+    return false;
+  }
+
+  std::string dir_;
+  std::string log_;
+  Candump dump_{kIface};
+  std::unique_ptr<Subprocess> sim_;
+  std::unique_ptr<Subprocess> gw_;
+};
+
+TEST_F(SerialDriveTest, EposSequenceOnNode1_MovesChip0_Node2Answers_SigtermMotorOff) {
+  ASSERT_EQ(Cansend(kIface, "000#0100"), 0);  // NMT start all
+  // Both drives reach Switch On Disabled (0x0240 in their TPDO1s, in either order) once their
+  // chip's initialisation over the link completed.
+  bool node1 = false, node2 = false;
+  while (!(node1 && node2)) {
+    const std::string f = dump_.NextFrame(10s);
+    ASSERT_FALSE(f.empty()) << "switch on disabled: node 1 " << node1 << ", node 2 " << node2;
+    node1 |= f == "181#4002";
+    node2 |= f == "182#4002";
+  }
+  // Node 2 (chip 1) is a CiA 402 drive of its own.
+  EXPECT_EQ(Sdo(2, "4000100000000000"), "582#4300100092010200");  // 0x1000 = 0x00020192
+  EXPECT_EQ(Sdo(2, "4041600000000000"), "582#4B41600040020000");  // 0x6041 = 0x0240
+  EXPECT_EQ(Sdo(1, "2F60600001000000"), "581#6060600000000000");  // profile position
+  EXPECT_EQ(Sdo(1, "2381600064000000"), "581#6081600000000000");  // 100 rpm
+  EXPECT_EQ(Sdo(1, "23836000E8030000"), "581#6083600000000000");  // 1000 rpm/s
+  EXPECT_EQ(Sdo(1, "237A600000100000"), "581#607A600000000000");  // target 4096
+  ASSERT_EQ(Cansend(kIface, "601#2B40600006000000"), 0);
+  EXPECT_TRUE(dump_.WaitFor("181#2102", 5s));  // ready to switch on
+  ASSERT_EQ(Cansend(kIface, "601#2B4060000F000000"), 0);
+  EXPECT_TRUE(dump_.WaitFor("181#3702", 5s));  // operation enabled
+  ASSERT_EQ(Cansend(kIface, "601#2B4060001F000000"), 0);
+  EXPECT_TRUE(dump_.WaitFor("181#3712", 5s));  // set-point acknowledged (bit 12)
+  ASSERT_EQ(Cansend(kIface, "601#2B4060000F000000"), 0);
+  // One turn at 100 rpm is 0.6 s plus the ramps; lm629-sim runs in real time in the slow VM.
+  EXPECT_TRUE(dump_.WaitFor("181#3706", 30s)) << "no target reached (bit 10)";
+  EXPECT_NEAR(PositionActual(), 4096, 1);
+  // Node 2 did not move.
+  EXPECT_EQ(Sdo(2, "4064600000000000"), "582#4364600000000000");
+
+  // SIGTERM in Operation Enabled: quick stop, then motor off confirmed by the chip, exit 0.
+  gw_->Signal(SIGTERM);
+  EXPECT_TRUE(DaemonLogs("shutdown complete: motor off confirmed on node 1, node 2", 10s)) << log_;
+  EXPECT_EQ(gw_->Wait(10s), 0);
+  gw_.reset();
+}
+
+}  // namespace
+}  // namespace tvs
