@@ -2,14 +2,17 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/signalfd.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
 #include <sys/timerfd.h>
 #include <termios.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -18,6 +21,7 @@
 #include <vector>
 
 #include "protocol/link/frame.h"
+#include "sim/lm629_chip.h"
 #include "sim/plant_params.h"
 #include "sim/sim_arduino.h"
 
@@ -51,6 +55,11 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
   PtyOptions o;
   CLI::App app{"lm629-sim: the simulated Arduino + LM629 + motor on a pseudo-terminal"};
   app.allow_windows_style_options(false);
+  app.footer(
+      "Signals: SIGINT/SIGTERM exit (statistics on stderr); SIGUSR1 resets the board (as DTR);\n"
+      "SIGUSR2 unplugs the pty for --disconnect-ms; SIGRTMIN makes chip 0 latch a command error\n"
+      "(status bit 1: it executes the undefined command byte 3Fh), SIGRTMIN+1 the same on chip 1\n"
+      "(with --chips 2). Example: kill -s RTMIN <pid>.");
   app.add_option("--link", o.link_path, "make a symlink PATH -> the pty slave (removed on exit)");
   app.add_option("--baud", o.baud, "UART baud rate (8N1)")
       ->check(CLI::IsMember({115200, 250000, 500000, 1000000}));
@@ -79,7 +88,15 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
   app.add_flag("--no-reset-on-open", no_reset_on_open, "opening the pty does not reset the board");
   app.add_option("--duration-ms", o.duration_ms, "exit after N simulated ms (0: run until signal)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--tick-us", o.tick_us, "real-time tick")->check(CLI::Range(100, 100000));
+  app.add_option("--tick-us", o.tick_us, "real-time tick")->check(CLI::Range(100, 1000000));
+  bool no_wire_timer = false;
+  app.add_flag("--no-wire-timer",
+               no_wire_timer,
+               "wake on the tick only, not also when the bytes on the wire are through");
+  app.add_option("--slice-us",
+                 o.slice_us,
+                 "ask the kernel for an N us scheduler slice (EEVDF, Linux >= 6.12; 0: default)")
+      ->check(CLI::Range(0, 100000));
   std::vector<std::string> args;
   for (int i = argc - 1; i >= 1; --i) {
     args.emplace_back(argv[i]);
@@ -100,6 +117,7 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
   }
   o.chips = static_cast<uint8_t>(chips);
   o.reset_on_open = !no_reset_on_open;
+  o.wire_timer = !no_wire_timer;
   *exit_code = 0;
   return o;
 }
@@ -120,6 +138,30 @@ constexpr int64_t kNsPerMs = 1'000'000;
 /// meets back-pressure in the kernel's pty buffer (as a real UART's would) instead of an
 /// unbounded queue here; 64 bytes is 0.64 ms at 1 Mbaud, less than one tick.
 constexpr size_t kMaxHostBacklogBytes = 64;
+/// An LM629 command byte the datasheet does not define: executing it latches the command-error
+/// flag (status bit 1), as gateway/drive/sim_axis_backend.cpp's InjectCommandError does.
+constexpr uint8_t kUndefinedCommand = 0x3F;
+
+// Asks for a short EEVDF slice (sched_attr.sched_runtime of a SCHED_OTHER task, Linux >= 6.12;
+// no privilege needed): a task with a shorter slice gets an earlier virtual deadline when it
+// wakes, so it preempts a compiler instead of waiting for the compiler's slice to end. The
+// struct is declared here because glibc < 2.41 has no sched_setattr wrapper.
+bool RequestSchedulerSlice(int64_t slice_us) {
+  struct {
+    uint32_t size;
+    uint32_t sched_policy;
+    uint64_t sched_flags;
+    int32_t sched_nice;
+    uint32_t sched_priority;
+    uint64_t sched_runtime;
+    uint64_t sched_deadline;
+    uint64_t sched_period;
+  } attr{};
+  attr.size = sizeof attr;
+  attr.sched_policy = SCHED_OTHER;
+  attr.sched_runtime = static_cast<uint64_t>(slice_us) * 1000;
+  return syscall(SYS_sched_setattr, 0, &attr, 0) == 0;
+}
 
 int64_t MonotonicNs() {
   timespec ts{};
@@ -156,6 +198,9 @@ class PtyServer {
     if (timer_fd_ >= 0) {
       close(timer_fd_);
     }
+    if (wire_timer_fd_ >= 0) {
+      close(wire_timer_fd_);
+    }
     if (signal_fd_ >= 0) {
       close(signal_fd_);
     }
@@ -172,6 +217,8 @@ class PtyServer {
   void ReadHost();
   void WriteHost();
   bool HandleSignal();  // false: exit
+  void InjectPendingCommandErrors();
+  void ArmWireTimer(int64_t wall_start_ns);
   void PrintStats() const;
   bool Stalled() const { return InStall(sim_.now_ns() / kNsPerMs, o_.stall_ms, o_.stall_every_ms); }
 
@@ -185,6 +232,8 @@ class PtyServer {
   std::string slave_path_;
   bool connected_ = false;
   int timer_fd_ = -1;
+  int wire_timer_fd_ = -1;  // one-shot: when the bytes now on the wire are through
+  int64_t wire_timer_armed_ns_ = -1;
   int signal_fd_ = -1;
   std::deque<uint8_t> to_host_;
   int64_t reconnect_at_ns_ = -1;  // simulated time of the replug after SIGUSR2 (-1: none)
@@ -194,6 +243,8 @@ class PtyServer {
   uint64_t bytes_lost_unplugged_ = 0;
   uint64_t opens_ = 0;
   uint64_t replugs_ = 0;
+  uint8_t command_error_pending_ = 0;  // bit n: chip n gets an undefined command byte
+  uint64_t command_errors_injected_ = 0;
 };
 
 bool PtyServer::OpenPty() {
@@ -377,10 +428,79 @@ bool PtyServer::HandleSignal() {
         }
         break;
       default:
+        // SIGRTMIN (+1): a command error on chip 0 (1). Real-time signals are not constants.
+        if (static_cast<int>(info.ssi_signo) == SIGRTMIN) {
+          command_error_pending_ |= 1u;
+        } else if (static_cast<int>(info.ssi_signo) == SIGRTMIN + 1) {
+          if (o_.chips > 1) {
+            command_error_pending_ |= 2u;
+          } else {
+            std::fprintf(stderr, "lm629-sim: SIGRTMIN+1 ignored: no chip 1 fitted\n");
+          }
+        }
         break;
     }
   }
   return true;
+}
+
+// Writes the undefined command byte straight into the chip model's host port, between two
+// firmware main-loop turns (AdvanceTo() returns only there, so no firmware bus transaction is
+// cut in half). A chip that is busy or resetting ignores command bytes (datasheet p22), so the
+// injection waits for the next turn instead of being silently lost. The command error stays
+// latched until the host's RSTI, exactly as after a bad command from the firmware.
+void PtyServer::InjectPendingCommandErrors() {
+  for (uint8_t chip = 0; chip < o_.chips; ++chip) {
+    const uint8_t bit = static_cast<uint8_t>(1u << chip);
+    if ((command_error_pending_ & bit) == 0) {
+      continue;
+    }
+    Lm629Chip& c = sim_.axis(chip).chip();
+    if (c.busy() || c.resetting()) {
+      continue;
+    }
+    c.WriteCommandByte(kUndefinedCommand);
+    command_error_pending_ = static_cast<uint8_t>(command_error_pending_ & ~bit);
+    ++command_errors_injected_;
+    std::fprintf(stderr,
+                 "lm629-sim: command error injected on chip %u (status 0x%02X)\n",
+                 static_cast<unsigned>(chip),
+                 static_cast<unsigned>(c.ReadStatusByte()));
+  }
+}
+
+// The periodic tick alone releases a reply up to one tick after its last byte left the simulated
+// wire, and makes the firmware see a request up to one tick late: at 1 Mbaud a 23-byte round
+// trip is 230 µs of wire time, so a 100 µs tick added up to ~40 % (docs/benchmarks.md "Serial
+// link"). This one-shot timer wakes the loop when the bytes now on either wire are through:
+// the host->device bytes (the firmware then has the whole request and answers in the same
+// AdvanceTo) and the device->host bytes (the whole reply then goes to the pty in one write).
+// Each estimate is an upper bound (bytes leave back to back, the last one no later than
+// now + pending × byte time), 1 µs late on purpose so the wake-up's AdvanceTo passes it.
+void PtyServer::ArmWireTimer(int64_t wall_start_ns) {
+  if (!o_.wire_timer) {
+    return;
+  }
+  const int64_t now = sim_.now_ns();
+  int64_t due = -1;
+  if (connected_ && sim_.host_bytes_pending() > 0) {
+    due = now + static_cast<int64_t>(sim_.host_bytes_pending()) * sim_.byte_time_ns();
+  }
+  if (sim_.device_bytes_pending() > 0) {
+    const int64_t tx =
+        now + static_cast<int64_t>(sim_.device_bytes_pending()) * sim_.byte_time_ns();
+    due = due < 0 ? tx : std::min(due, tx);
+  }
+  if (due < 0 || due == wire_timer_armed_ns_) {
+    return;
+  }
+  wire_timer_armed_ns_ = due;
+  const int64_t wall_ns =
+      wall_start_ns + static_cast<int64_t>(static_cast<double>(due) / o_.time_scale) + 1000;
+  itimerspec spec{};
+  spec.it_value.tv_sec = wall_ns / 1'000'000'000;
+  spec.it_value.tv_nsec = wall_ns % 1'000'000'000;
+  timerfd_settime(wire_timer_fd_, TFD_TIMER_ABSTIME, &spec, nullptr);
 }
 
 void PtyServer::PrintStats() const {
@@ -389,7 +509,7 @@ void PtyServer::PrintStats() const {
                "lm629-sim: stats: simulated %.3f s; host->device %llu bytes read, %llu frames, "
                "%llu dropped, %llu corrupted; device->host %llu bytes written, %llu frames, "
                "%llu dropped, %llu corrupted, %llu lost unplugged; %llu lost in resets; "
-               "%llu resets, %llu opens, %llu replugs\n",
+               "%llu resets, %llu opens, %llu replugs, %llu command errors injected\n",
                static_cast<double>(sim_.now_ns()) / 1e9,
                static_cast<unsigned long long>(bytes_read_),
                static_cast<unsigned long long>(to_device_frames_.frames()),
@@ -403,7 +523,8 @@ void PtyServer::PrintStats() const {
                static_cast<unsigned long long>(s.bytes_lost_in_reset),
                static_cast<unsigned long long>(s.resets),
                static_cast<unsigned long long>(opens_),
-               static_cast<unsigned long long>(replugs_));
+               static_cast<unsigned long long>(replugs_),
+               static_cast<unsigned long long>(command_errors_injected_));
 }
 
 int PtyServer::Run() {
@@ -413,6 +534,8 @@ int PtyServer::Run() {
   sigaddset(&mask, SIGTERM);
   sigaddset(&mask, SIGUSR1);
   sigaddset(&mask, SIGUSR2);
+  sigaddset(&mask, SIGRTMIN);
+  sigaddset(&mask, SIGRTMIN + 1);
   if (sigprocmask(SIG_BLOCK, &mask, nullptr) != 0) {
     std::fprintf(stderr, "lm629-sim: sigprocmask: %s\n", std::strerror(errno));
     return 1;
@@ -420,7 +543,8 @@ int PtyServer::Run() {
   signal(SIGPIPE, SIG_IGN);
   signal_fd_ = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
   timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-  if (signal_fd_ < 0 || timer_fd_ < 0) {
+  wire_timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+  if (signal_fd_ < 0 || timer_fd_ < 0 || wire_timer_fd_ < 0) {
     std::fprintf(stderr, "lm629-sim: signalfd/timerfd: %s\n", std::strerror(errno));
     return 1;
   }
@@ -429,6 +553,12 @@ int PtyServer::Run() {
   spec.it_interval.tv_nsec = (o_.tick_us % 1'000'000) * 1000;
   spec.it_value = spec.it_interval;
   timerfd_settime(timer_fd_, 0, &spec, nullptr);
+  if (o_.slice_us > 0 && !RequestSchedulerSlice(o_.slice_us)) {
+    std::fprintf(stderr,
+                 "lm629-sim: --slice-us %lld not applied: %s\n",
+                 static_cast<long long>(o_.slice_us),
+                 std::strerror(errno));
+  }
   if (!OpenPty()) {
     return 1;
   }
@@ -456,13 +586,20 @@ int PtyServer::Run() {
       }
     }
     CheckConnected();
-    // Host bytes read now enter the wire at the simulated present, so catch up first.
-    sim_.AdvanceTo(sim_target_ns);
+    // Host bytes read now enter the wire at the simulated present, so catch up first, to the
+    // wall clock of now rather than of the loop's top: a request read after a preemption
+    // here was otherwise stamped as having arrived up to that long before it was written.
+    sim_.AdvanceTo(std::max(
+        sim_target_ns,
+        static_cast<int64_t>(static_cast<double>(MonotonicNs() - wall_start_ns) * o_.time_scale)));
+    InjectPendingCommandErrors();
     ReadHost();
     WriteHost();
+    ArmWireTimer(wall_start_ns);
 
-    pollfd fds[3] = {{timer_fd_, POLLIN, 0}, {signal_fd_, POLLIN, 0}, {-1, 0, 0}};
-    nfds_t count = 2;
+    pollfd fds[4] = {
+        {timer_fd_, POLLIN, 0}, {signal_fd_, POLLIN, 0}, {wire_timer_fd_, POLLIN, 0}, {-1, 0, 0}};
+    nfds_t count = 3;
     if (connected_ && master_fd_ >= 0 && !Stalled()) {
       short events = 0;
       if (sim_.host_bytes_pending() < kMaxHostBacklogBytes) {
@@ -472,8 +609,8 @@ int PtyServer::Run() {
         events |= POLLOUT;
       }
       if (events != 0) {
-        fds[2] = {master_fd_, events, 0};
-        count = 3;
+        fds[3] = {master_fd_, events, 0};
+        count = 4;
       }
     }
     if (poll(fds, count, -1) < 0 && errno != EINTR) {
@@ -484,10 +621,15 @@ int PtyServer::Run() {
       uint64_t expirations = 0;
       (void)!read(timer_fd_, &expirations, sizeof expirations);
     }
+    if ((fds[2].revents & POLLIN) != 0) {
+      uint64_t expirations = 0;
+      (void)!read(wire_timer_fd_, &expirations, sizeof expirations);
+      wire_timer_armed_ns_ = -1;
+    }
     if ((fds[1].revents & POLLIN) != 0 && !HandleSignal()) {
       break;
     }
-    if (count == 3 && (fds[2].revents & POLLHUP) != 0 && connected_) {
+    if (count == 4 && (fds[3].revents & POLLHUP) != 0 && connected_) {
       HostClosed();
     }
   }

@@ -12,6 +12,10 @@
 //    (PtyModeTest.Sigusr1_*, HostClosesAndReopens_*);
 //  * while unplugged (SIGUSR2) the board keeps running; the replug resets it only through the
 //    host's open (PtyModeTest.Sigusr2_ReplugsOnNewPtyAtSameLink).
+//  * SIGRTMIN (chip 0) / SIGRTMIN+1 (chip 1) inject an LM629 command error by executing the
+//    undefined command byte 3Fh on the chip model between two firmware loop turns, once the chip
+//    is neither busy nor resetting; status bit 1 then stays latched until the host's RSTI
+//    (PtyModeTest.Sigrtmin_LatchesCommandErrorOnChip0UntilRsti).
 #pragma once
 
 #include <cstdint>
@@ -66,6 +70,8 @@ struct PtyOptions {
   bool reset_on_open = true;     ///< --no-reset-on-open clears it
   int64_t duration_ms = 0;       ///< --duration-ms N: exit after N simulated ms (0: never)
   int64_t tick_us = 1000;        ///< --tick-us: timerfd period
+  bool wire_timer = true;        ///< --no-wire-timer clears it: wake on the tick only
+  int64_t slice_us = 0;          ///< --slice-us N: request an N µs scheduler slice (0: default)
 };
 
 /// Parses the pty mode's command line (argv[0] is the program name; a leading "pty" word is
@@ -74,8 +80,10 @@ struct PtyOptions {
 std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code);
 
 /// The pty mode: runs until SIGINT/SIGTERM (or --duration-ms) and returns the exit code (0 on a
-/// clean exit, 1 on a system error, 2 on bad options). Prints "lm629-sim: pty /dev/pts/N" on
-/// stdout (again after each SIGUSR2 replug) and statistics on stderr at exit.
+/// clean exit, 1 on a system error, 2 on bad options). SIGUSR1 resets the board, SIGUSR2 unplugs
+/// the pty, SIGRTMIN / SIGRTMIN+1 latch a command error on chip 0 / 1 (header comment). Prints
+/// "lm629-sim: pty /dev/pts/N" on stdout (again after each SIGUSR2 replug) and statistics on stderr
+/// at exit.
 int RunPtyMode(int argc, char** argv);
 
 /// RunPtyMode after parsing.

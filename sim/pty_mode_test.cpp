@@ -8,6 +8,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "gateway/posix_serial_port.h"
+#include "lm629/commands.h"
 #include "protocol/link/frame.h"
 #include "protocol/link/link_test_util.h"
 #include "protocol/link/messages.h"
@@ -409,6 +411,134 @@ TEST_F(PtyModeTest, Sigusr2_ReplugsOnNewPtyAtSameLink) {
   EXPECT_EQ(frames.back()[2], 1);
   port.reset();
   EXPECT_NE(Stop().find("1 replugs"), std::string::npos);
+}
+
+// `count` hello round trips (7 bytes in, 23 out: 300 µs of wire time at 1 Mbaud), sorted.
+std::vector<std::chrono::microseconds> HelloRoundTrips(gateway::PosixSerialPort& port, int count) {
+  std::vector<std::chrono::microseconds> times;
+  for (int i = 0; i < count; ++i) {
+    const auto start = std::chrono::steady_clock::now();
+    if (!WriteAll(port, kHelloSeq1) ||
+        ReadFrames(port, link::MessageType::kHelloReply, 1, kReplyTimeout).size() != 1) {
+      ADD_FAILURE() << "no hello reply";
+      return {std::chrono::microseconds::max()};
+    }
+    times.push_back(std::chrono::duration_cast<std::chrono::microseconds>(
+        std::chrono::steady_clock::now() - start));
+  }
+  std::sort(times.begin(), times.end());
+  return times;
+}
+
+// The firmware runs in simulated time, so on a wake-up the whole exchange up to the present is
+// simulated at once; but the loop writes the reply to the pty only when it wakes. With the
+// tick alone a reply waits for the next tick: with a 1 s tick the round trips spread over
+// 0-1000 ms (median ~500 ms). The wire timer wakes the loop when the bytes on the wire are
+// through: wire time plus the firmware's work and two pty hops, whatever the tick. (The median
+// of 10 is robust against a busy machine: at a load average of 14 on 2 cores it was 24 ms.)
+TEST_F(PtyModeTest, WireTimer_TickOf1s_HelloRoundTripAtOneMbaudUnder100ms) {
+  ASSERT_FALSE(Start({"--tick-us", "1000000"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
+  const auto times = HelloRoundTrips(*port, 10);
+  EXPECT_GE(times.front(), std::chrono::microseconds(300)) << "faster than the wire";
+  EXPECT_LT(times[times.size() / 2], std::chrono::milliseconds(100));
+  RecordProperty("median_hello_round_trip_us", std::to_string(times[times.size() / 2].count()));
+}
+
+TEST_F(PtyModeTest, NoWireTimer_TickOf1s_HelloRoundTripsWaitForTheTick) {
+  ASSERT_FALSE(Start({"--tick-us", "1000000", "--no-wire-timer"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);
+  const auto times = HelloRoundTrips(*port, 6);
+  EXPECT_GE(times.front(), std::chrono::microseconds(300)) << "faster than the wire";
+  // P(4th fastest of 6 uniform waits over 1 s < 100 ms) is 0.0013.
+  EXPECT_GE(times[times.size() / 2], std::chrono::milliseconds(100));
+}
+
+TEST(PtyOptions, WireTimerOnByDefault_NoWireTimerAndSliceParsed) {
+  const char* argv[] = {"lm629-sim", "--no-wire-timer", "--slice-us", "100"};
+  int code = -1;
+  const std::optional<PtyOptions> o = ParsePtyOptions(4, const_cast<char**>(argv), &code);
+  ASSERT_TRUE(o.has_value());
+  EXPECT_FALSE(o->wire_timer);
+  EXPECT_EQ(o->slice_us, 100);
+  EXPECT_TRUE(PtyOptions{}.wire_timer);
+}
+
+// One transaction on chip `chip`: `ops` as an OpWriter built them; @returns the reply's result
+// bytes, or nullopt if no reply came.
+std::optional<std::vector<uint8_t>> Transact(gateway::PosixSerialPort& port,
+                                             uint8_t sequence,
+                                             const link::OpWriter& ops) {
+  uint8_t content[link::kMaxContentSize];
+  const size_t size = link::Encode(
+      link::TransactionRequest{0, ops.data(), ops.size()}, sequence, content, sizeof content);
+  if (size == 0 || !WriteAll(port, link::testing::Framed(content, size))) {
+    return std::nullopt;
+  }
+  for (const auto& frame :
+       ReadFrames(port, link::MessageType::kTransactionReply, 1, kReplyTimeout)) {
+    link::MessageView v;
+    link::TransactionReply reply;
+    if (link::ParseMessage(frame.data(), frame.size(), &v) == link::CodecStatus::kOk &&
+        v.header.sequence == sequence && link::Decode(v, &reply) == link::CodecStatus::kOk) {
+      return std::vector<uint8_t>(reply.results, reply.results + reply.results_size);
+    }
+  }
+  return std::nullopt;
+}
+
+std::optional<uint8_t> ReadChipStatus(gateway::PosixSerialPort& port, uint8_t sequence) {
+  uint8_t buffer[8];
+  link::OpWriter ops(buffer, sizeof buffer);
+  ops.ReadStatus();
+  const auto results = Transact(port, sequence, ops);
+  if (!results.has_value() || results->size() != 1) {
+    return std::nullopt;
+  }
+  return (*results)[0];
+}
+
+TEST_F(PtyModeTest, Sigrtmin_LatchesCommandErrorOnChip0UntilRsti) {
+  ASSERT_FALSE(Start({}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
+  ASSERT_TRUE(WriteAll(*port, kHelloSeq1));  // a session, so sequences 2.. are new requests
+  ASSERT_EQ(ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout).size(), 1u);
+  // The power-up reset (1 ms) is long over: 84h or C4h, no command error.
+  const std::optional<uint8_t> before = ReadChipStatus(*port, 2);
+  ASSERT_TRUE(before.has_value());
+  EXPECT_EQ(*before & lm629::kStatusCommandError, 0) << int{*before};
+
+  sim_->Signal(SIGRTMIN);
+  ASSERT_TRUE(WaitForLine("lm629-sim: command error injected on chip 0").has_value());
+  const std::optional<uint8_t> after = ReadChipStatus(*port, 3);
+  ASSERT_TRUE(after.has_value());
+  EXPECT_EQ(*after, *before | lm629::kStatusCommandError) << "only bit 1 changes";
+  // Latched: still set on the next read, and RSTI with bit 1 = 0 clears it (datasheet p16).
+  EXPECT_EQ(ReadChipStatus(*port, 4), after);
+  uint8_t buffer[16];
+  link::OpWriter rsti(buffer, sizeof buffer);
+  rsti.WriteCommand(static_cast<uint8_t>(lm629::Lm629Command::kResetInterrupts));
+  rsti.WriteWord(static_cast<uint16_t>(0xFFFF & ~lm629::kStatusCommandError));
+  rsti.ReadStatus();
+  const auto cleared = Transact(*port, 5, rsti);
+  ASSERT_TRUE(cleared.has_value());
+  ASSERT_EQ(cleared->size(), 1u);
+  EXPECT_EQ((*cleared)[0] & lm629::kStatusCommandError, 0) << int{(*cleared)[0]};
+  port.reset();
+  EXPECT_NE(Stop().find("1 command errors injected"), std::string::npos);
+}
+
+TEST_F(PtyModeTest, SigrtminPlusOne_WithOneChip_InjectsNothing) {
+  ASSERT_FALSE(Start({}).empty());
+  sim_->Signal(SIGRTMIN + 1);
+  EXPECT_TRUE(WaitForLine("lm629-sim: SIGRTMIN+1 ignored: no chip 1 fitted").has_value());
+  EXPECT_NE(Stop().find("0 command errors injected"), std::string::npos);
 }
 
 }  // namespace

@@ -11,3 +11,9 @@ add_executable(can-echo can_echo.cpp)
 add_executable(canopen-bench canopen_bench.cpp)
 target_link_libraries(canopen-bench PRIVATE gw_sys gw_test_support)
 add_dependencies(canopen-bench can-echo tvs-gatewayd)
+
+# CiA 402 drive benchmark (docs/benchmarks.md "CiA 402 drive"): SYNC -> TPDO and set-point
+# acknowledge latencies, run in the VM.
+add_executable(drive-bench drive_bench.cpp)
+target_link_libraries(drive-bench PRIVATE gw_sys gw_test_support)
+add_dependencies(drive-bench can-echo tvs-gatewayd lm629-sim)
