@@ -1,0 +1,412 @@
+// SerialAxisBackend over the REAL link client and the REAL firmware core (sim::SimArduino:
+// link handler + bus driver over two simulated LM629 axes), on one fake clock: the bytes the
+// client writes go onto the simulated UART wire and back, nothing sleeps.
+#include "gateway/drive/serial_axis_backend.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "gateway/drive/drive.h"
+#include "lm629/operations.h"
+#include "protocol/can_frame.h"
+#include "protocol/result_matchers.h"
+#include "sim/sim_arduino.h"
+
+namespace tvs::gateway {
+namespace {
+
+using protocol::CanFrame;
+using protocol::canopen::Node;
+using std::chrono::microseconds;
+using std::chrono::milliseconds;
+using ::tvs::testing::IsError;
+using ::tvs::testing::IsOk;
+
+constexpr TimePoint kT0{};
+constexpr Duration kStep = microseconds(100);
+
+LinkClientConfig ClientConfig() {
+  LinkClientConfig c;
+  c.baud = 1000000;
+  c.timeout_margin = LinkDuration(1000);  // no USB hop in the simulation
+  return c;
+}
+
+sim::SimArduino::Params ArduinoParams(uint8_t chips) {
+  sim::SimArduino::Params p;
+  p.chip_count = chips;
+  return p;
+}
+
+// LinkClient <-> SimArduino pump plus the hub, on a fake clock in 100 us steps. Optionally two
+// CANopen nodes (ids 1, 2) with a Drive each over the backends of chips 0 and 1.
+class Rig {
+ public:
+  explicit Rig(uint8_t chips = 2, bool with_drives = true)
+      : arduino_(ArduinoParams(chips)), client_(ClientConfig()), hub_(client_, {}) {
+    client_.OnTransportOpened(now_);
+    if (!with_drives)
+      return;
+    for (uint8_t chip = 0; chip < 2; ++chip) {
+      Axis& a = axes_[chip];
+      protocol::canopen::NodeConfig nc;
+      nc.node_id = static_cast<uint8_t>(chip + 1);
+      nc.rpdo = Drive::DefaultRpdos();
+      nc.tpdo = Drive::DefaultTpdos();
+      protocol::canopen::NodeCallbacks cb;
+      cb.send = [this](const CanFrame& f) { sent_.push_back(f); };
+      cb.on_nmt = [&a](protocol::canopen::NmtState x,
+                       protocol::canopen::NmtState y,
+                       protocol::canopen::NmtReset r) {
+        if (a.drive)
+          a.drive->OnNmt(x, y, r);
+      };
+      const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
+      auto node = Node::Create(nc, cb, parts);
+      GW_CHECK(node.has_value());
+      a.node = std::move(node).value();
+      auto drive = Drive::Create({}, hub_.backend(chip));
+      GW_CHECK(drive.has_value());
+      a.drive = std::move(drive).value();
+      a.node->Start(now_);
+      a.drive->Attach(*a.node, now_);
+    }
+    // Handshake and telemetry take ~10 ms; the drives' first initialisation ran before the
+    // link was up (refused: kLinkError), so they retry after DriveConfig::init_retry (500 ms).
+    GW_CHECK(RunUntil(
+        [&] { return axes_[0].drive->chip_initialized() && axes_[1].drive->chip_initialized(); },
+        milliseconds(1000)));
+    init_done_at_ = now_;
+    Frame("000#0100");  // NMT start all
+    sent_.clear();
+  }
+
+  void Step() {
+    now_ += kStep;
+    if (!link_cut_) {
+      arduino_.AdvanceTo(std::chrono::duration_cast<std::chrono::nanoseconds>(now_ - kT0).count());
+      const std::vector<uint8_t> in = arduino_.TakeHostBytes();
+      if (!in.empty())
+        client_.OnBytes(in, now_);
+    }
+    const auto due = client_.NextDeadline();
+    if (due && now_ >= *due)
+      client_.Tick(now_);
+    hub_.Poll(now_);
+    for (Axis& a : axes_) {
+      if (a.drive) {
+        a.drive->Tick(now_);
+        a.node->Tick(now_);
+      }
+    }
+    hub_.Poll(now_);
+    const std::span<const uint8_t> out = client_.PendingOutput();
+    if (!link_cut_ && !out.empty())
+      arduino_.HostWrite(out.data(), out.size());
+    client_.ConsumeOutput(out.size());
+  }
+  void Run(Duration d) {
+    const TimePoint end = now_ + d;
+    while (now_ < end)
+      Step();
+  }
+  template <typename P>
+  bool RunUntil(P pred, Duration limit = milliseconds(4000)) {
+    const TimePoint end = now_ + limit;
+    while (now_ < end) {
+      if (pred())
+        return true;
+      Step();
+    }
+    return pred();
+  }
+
+  void Frame(const std::string& text) {
+    auto f = protocol::ParseCanFrame(text);
+    GW_CHECK(f.has_value());
+    for (Axis& a : axes_) {
+      a.node->OnFrame(*f, now_);
+      a.drive->Tick(now_);
+    }
+  }
+  // Expedited SDO transfer to node `node_id`; returns the abort code (0 = success).
+  uint32_t Write(uint8_t node_id, uint16_t index, uint8_t sub, uint32_t value, int size) {
+    CanFrame f;
+    f.id = 0x600u + node_id;
+    f.len = 8;
+    f.data[0] = size == 1 ? 0x2F : size == 2 ? 0x2B : 0x23;
+    f.data[1] = static_cast<uint8_t>(index);
+    f.data[2] = static_cast<uint8_t>(index >> 8);
+    f.data[3] = sub;
+    for (int i = 0; i < 4; ++i)
+      f.data[4 + i] = i < size ? static_cast<uint8_t>(value >> (8 * i)) : 0;
+    return Transfer(node_id, f, nullptr);
+  }
+  uint32_t Read(uint8_t node_id, uint16_t index, uint8_t sub, uint32_t* abort = nullptr) {
+    CanFrame f;
+    f.id = 0x600u + node_id;
+    f.len = 8;
+    f.data[0] = 0x40;
+    f.data[1] = static_cast<uint8_t>(index);
+    f.data[2] = static_cast<uint8_t>(index >> 8);
+    f.data[3] = sub;
+    uint32_t value = 0;
+    const uint32_t a = Transfer(node_id, f, &value);
+    if (abort != nullptr)
+      *abort = a;
+    return value;
+  }
+  uint16_t Statusword(uint8_t node_id) { return static_cast<uint16_t>(Read(node_id, 0x6041, 0)); }
+  int32_t Position(uint8_t node_id) { return static_cast<int32_t>(Read(node_id, 0x6064, 0)); }
+  void Controlword(uint8_t node_id, uint16_t cw) {
+    EXPECT_EQ(Write(node_id, 0x6040, 0, cw, 2), 0u) << cw;
+  }
+  // Frames with CAN-ID `id` sent since the last call, in can-utils form.
+  std::vector<std::string> Take(uint32_t id) {
+    std::vector<std::string> out;
+    std::vector<CanFrame> rest;
+    for (const CanFrame& f : sent_) {
+      if (f.id == id)
+        out.push_back(protocol::ToString(f));
+      else
+        rest.push_back(f);
+    }
+    sent_ = std::move(rest);
+    return out;
+  }
+
+  // Sets PP mode, 100 rpm, 1000 rpm/s and `target`, enables and starts the move (EPOS order).
+  void StartMove(uint8_t node_id, int32_t target) {
+    EXPECT_EQ(Write(node_id, 0x6060, 0, 1, 1), 0u);
+    EXPECT_EQ(Write(node_id, 0x6081, 0, 100, 4), 0u);
+    EXPECT_EQ(Write(node_id, 0x6083, 0, 1000, 4), 0u);
+    EXPECT_EQ(Write(node_id, 0x607A, 0, static_cast<uint32_t>(target), 4), 0u);
+    Controlword(node_id, 0x06);
+    Controlword(node_id, 0x0F);
+    Run(milliseconds(10));
+    Controlword(node_id, 0x1F);
+    Controlword(node_id, 0x0F);
+  }
+
+  void CutLink() { link_cut_ = true; }
+  sim::SimArduino& arduino() { return arduino_; }
+  LinkClient& client() { return client_; }
+  SerialAxisHub& hub() { return hub_; }
+  Drive& drive(uint8_t chip) { return *axes_[chip].drive; }
+  TimePoint now() const { return now_; }
+  TimePoint init_done_at() const { return init_done_at_; }
+
+ private:
+  struct Axis {
+    std::unique_ptr<Node> node;
+    std::unique_ptr<Drive> drive;
+  };
+  uint32_t Transfer(uint8_t node_id, const CanFrame& req, uint32_t* value) {
+    const size_t before = sent_.size();
+    Axis& a = axes_[node_id - 1];
+    a.node->OnFrame(req, now_);
+    a.drive->Tick(now_);
+    for (size_t i = before; i < sent_.size(); ++i) {
+      const CanFrame f = sent_[i];
+      if (f.id != 0x580u + node_id)
+        continue;
+      sent_.erase(sent_.begin() + static_cast<std::ptrdiff_t>(i));
+      const uint32_t payload = static_cast<uint32_t>(f.data[4]) | (f.data[5] << 8) |
+                               (f.data[6] << 16) | (static_cast<uint32_t>(f.data[7]) << 24);
+      if (f.data[0] == 0x80)
+        return payload;
+      if (value != nullptr)
+        *value = payload;
+      return 0;
+    }
+    ADD_FAILURE() << "no SDO response";
+    return 0xFFFFFFFF;
+  }
+
+  TimePoint now_ = kT0;
+  TimePoint init_done_at_{};
+  sim::SimArduino arduino_;
+  LinkClient client_;
+  SerialAxisHub hub_;
+  Axis axes_[2];
+  std::vector<CanFrame> sent_;
+  bool link_cut_ = false;
+};
+
+TEST(SerialAxisBackend, ResetBatch_SplitAtWaitReset_PassesResetCheck) {
+  Rig rig(1, /*with_drives=*/false);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.client().state() == LinkState::kReady; }));
+  std::optional<Result<lm629::BusReply, lm629::Lm629Error>> got;
+  rig.hub().backend(0).Submit(lm629::MakeResetBatch(),
+                              [&](Result<lm629::BusReply, lm629::Lm629Error> r) { got = r; });
+  EXPECT_FALSE(got.has_value());  // never inside Submit
+  EXPECT_EQ(rig.hub().backend(0).pending(), 1u);
+  const TimePoint submitted = rig.now();
+  const uint64_t requests_before = rig.client().stats().requests;
+  ASSERT_TRUE(rig.RunUntil([&] { return got.has_value(); }, milliseconds(50)));
+  ASSERT_TRUE(got->has_value()) << lm629::Describe(got->error());
+  const auto took_us =
+      std::chrono::duration_cast<std::chrono::microseconds>(rig.now() - submitted).count();
+  const uint64_t transactions = rig.client().stats().requests - requests_before;
+  RecordProperty("reset_batch_us", static_cast<int>(took_us));
+  RecordProperty("reset_batch_transactions", static_cast<int>(transactions));
+  EXPECT_LT(took_us, 5000);       // measured 2,900 us
+  EXPECT_EQ(transactions, 8u);    // RESET, reset-complete polls, RSTI, not-busy polls
+  ASSERT_EQ((*got)->size(), 1u);  // the status read at the end of MakeResetBatch
+  EXPECT_THAT(lm629::CheckResetReply((*got)->bytes()), IsOk());
+  EXPECT_EQ(rig.hub().backend(0).pending(), 0u);
+  EXPECT_EQ(rig.hub().backend(0).link_stats().batches_ok, 1u);
+}
+
+TEST(SerialAxisBackend, SubmitBeforeHandshake_CompletesLaterWithLinkError) {
+  Rig rig(1, /*with_drives=*/false);
+  std::optional<Result<lm629::BusReply, lm629::Lm629Error>> got;
+  lm629::BusBatch b;
+  b.AppendCommand(lm629::Lm629Command::kReadRealPosition);
+  b.AppendReadLong();
+  rig.hub().backend(0).Submit(b, [&](Result<lm629::BusReply, lm629::Lm629Error> r) { got = r; });
+  EXPECT_FALSE(got.has_value());
+  rig.hub().Poll(rig.now());  // before any byte arrived: kNotConnected
+  ASSERT_TRUE(got.has_value());
+  EXPECT_THAT(*got, IsError(lm629::Lm629Error::kLinkError));
+  EXPECT_EQ(rig.hub().backend(0).link_stats().batches_failed, 1u);
+}
+
+TEST(SerialAxisBackend, MissingChip_BatchFailsLinkError) {
+  Rig rig(1, /*with_drives=*/false);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.client().state() == LinkState::kReady; }));
+  EXPECT_EQ(rig.hub().device_chip_count(), 1);
+  std::optional<Result<lm629::BusReply, lm629::Lm629Error>> got;
+  rig.hub().backend(1).Submit(lm629::MakeMaskInterruptsBatch(lm629::InterruptSet::None()),
+                              [&](Result<lm629::BusReply, lm629::Lm629Error> r) { got = r; });
+  ASSERT_TRUE(rig.RunUntil([&] { return got.has_value(); }, milliseconds(50)));
+  EXPECT_THAT(*got, IsError(lm629::Lm629Error::kLinkError));  // device kBadChipIndex
+}
+
+TEST(SerialAxisBackend, Telemetry_StreamEnabledOnConnect_SnapshotsFresh) {
+  Rig rig(2, /*with_drives=*/false);
+  rig.Run(milliseconds(50));
+  ASSERT_TRUE(rig.hub().telemetry_settings().has_value());
+  EXPECT_TRUE(rig.hub().telemetry_settings()->enabled);
+  EXPECT_EQ(rig.hub().telemetry_settings()->rate_hz, 500);
+  for (uint8_t chip = 0; chip < 2; ++chip) {
+    const auto t = rig.hub().backend(chip).telemetry();
+    ASSERT_TRUE(t.has_value());
+    EXPECT_LE(rig.hub().backend(chip).TelemetryAge(rig.now()), milliseconds(3));
+    EXPECT_EQ(t->desired_velocity_word, 0);  // at rest: exactly zero (standstill test)
+    // 500 Hz for ~45 ms of stream (the first sample waits for the handshake).
+    EXPECT_GE(rig.hub().backend(chip).link_stats().telemetry_snapshots, 15u);
+  }
+}
+
+TEST(SerialDrive, PowerUp_ChipInitOverLink_BothNodesSwitchOnDisabled) {
+  Rig rig;
+  // First attempt refused before the handshake (5 batches), the retry 500 ms later passes.
+  EXPECT_GE(rig.init_done_at() - kT0, milliseconds(500));
+  EXPECT_LE(rig.init_done_at() - kT0, milliseconds(520));
+  for (uint8_t chip = 0; chip < 2; ++chip) {
+    EXPECT_TRUE(rig.drive(chip).chip_initialized()) << int(chip);
+    EXPECT_EQ(rig.Statusword(chip + 1), 0x0240) << int(chip);
+    EXPECT_EQ(rig.hub().backend(chip).link_stats().batches_failed, 5u);
+    EXPECT_EQ(rig.hub().backend(chip).link_stats().batches_ok, 5u);
+  }
+}
+
+TEST(SerialDrive, ProfilePositionMove_ReachesTargetWithBit10_OtherChipStill) {
+  Rig rig;
+  rig.StartMove(1, 4096);
+  // 100 rpm = 4096*100/60 counts/s = 1.7476 counts/sample (256 us): RDDV word 114,532. The
+  // derived word over one 2 ms telemetry period is quantised by one count (8,389 word units)
+  // plus one chip sample's motion (RDDP moves every 256 us: 1.75 counts), so one sample may
+  // be off by 2.75 counts per period (23,070); the mean over the plateau is close.
+  std::vector<int32_t> plateau;
+  uint32_t last_sequence = 0;
+  const TimePoint start = rig.now();  // ramp 100 ms (1000 rpm/s), cruise to ~600 ms
+  const bool reached = rig.RunUntil([&] {
+    const auto t = rig.hub().backend(0).telemetry();
+    if (t && t->sequence != last_sequence) {
+      last_sequence = t->sequence;
+      if (rig.now() - start > milliseconds(200) && rig.now() - start < milliseconds(500))
+        plateau.push_back(t->desired_velocity_word);
+    }
+    return (rig.Statusword(1) & 0x0400) != 0;
+  });
+  ASSERT_TRUE(reached);
+  ASSERT_GE(plateau.size(), 140u);  // 0.3 s at 500 Hz
+  double sum = 0;
+  for (int32_t w : plateau) {
+    EXPECT_NEAR(w, 114532, 23070);
+    sum += w;
+  }
+  EXPECT_NEAR(sum / static_cast<double>(plateau.size()), 114532, 500);
+  EXPECT_EQ(rig.hub().backend(0).telemetry()->desired_velocity_word, 0);  // standing: exact 0
+  EXPECT_EQ(rig.Statusword(1), 0x0637);
+  EXPECT_NEAR(rig.Position(1), 4096, 1);
+  EXPECT_NEAR(rig.arduino().axis(0).chip().real_position(), 4096, 1);
+  // Chip 1 (node 2) never moved and was never enabled.
+  EXPECT_EQ(rig.Statusword(2), 0x0240);
+  EXPECT_NEAR(rig.Position(2), 0, 1);
+  EXPECT_EQ(rig.arduino().axis(1).chip().real_position(), 0);
+  EXPECT_EQ(rig.hub().backend(0).link_stats().batches_failed, 5u);  // only the first init
+}
+
+TEST(SerialDrive, TwoChips_MoveIndependently) {
+  Rig rig;
+  rig.StartMove(1, 2048);
+  rig.StartMove(2, -1024);
+  ASSERT_TRUE(rig.RunUntil(
+      [&] { return (rig.Statusword(1) & 0x0400) != 0 && (rig.Statusword(2) & 0x0400) != 0; }));
+  EXPECT_NEAR(rig.Position(1), 2048, 1);
+  EXPECT_NEAR(rig.Position(2), -1024, 1);
+  EXPECT_NEAR(rig.arduino().axis(0).chip().real_position(), 2048, 1);
+  EXPECT_NEAR(rig.arduino().axis(1).chip().real_position(), -1024, 1);
+}
+
+TEST(SerialDrive, ArduinoReset_Fault5000ThenReinitialised) {
+  Rig rig;
+  rig.Controlword(1, 0x06);
+  rig.Controlword(1, 0x0F);
+  rig.Run(milliseconds(10));
+  ASSERT_EQ(rig.Statusword(1), 0x0237);
+  rig.Take(0x081);
+  rig.arduino().Reset();  // DTR toggle: the firmware reboots and sends its boot hello
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.hub().device_resets() == 1; }, milliseconds(50)));
+  rig.Run(milliseconds(20));
+  EXPECT_THAT(rig.Take(0x081), ::testing::ElementsAre("081#0050010000000000"));
+  EXPECT_THAT(rig.Take(0x082), ::testing::ElementsAre("082#0050010000000000"));
+  EXPECT_EQ(rig.Read(1, 0x603F, 0), 0x5000u);
+  EXPECT_EQ(rig.Statusword(1), 0x0208);
+  EXPECT_EQ(rig.hub().connections(), 2u);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.drive(0).chip_initialized(); }, milliseconds(100)));
+  rig.Controlword(1, 0x00);
+  rig.Controlword(1, 0x80);  // fault reset
+  rig.Run(milliseconds(5));
+  EXPECT_EQ(rig.Statusword(1), 0x0240);
+  EXPECT_EQ(rig.Read(1, 0x603F, 0), 0u);
+}
+
+TEST(SerialDrive, DeadLink_Fault7500AndStaleObjectsAbort) {
+  Rig rig;
+  rig.Controlword(1, 0x06);
+  rig.Controlword(1, 0x0F);
+  rig.Run(milliseconds(10));
+  ASSERT_EQ(rig.Statusword(1), 0x0237);
+  rig.Take(0x081);
+  rig.CutLink();  // no byte either way from now on
+  rig.Run(milliseconds(150));
+  EXPECT_THAT(rig.Take(0x081), ::testing::ElementsAre("081#0075110000000000"));
+  EXPECT_EQ(rig.Read(1, 0x603F, 0), 0x7500u);
+  EXPECT_EQ(rig.Statusword(1), 0x0208);
+  uint32_t abort = 0;
+  (void)rig.Read(1, 0x6064, 0, &abort);
+  EXPECT_EQ(abort, 0x06060000u);
+}
+
+}  // namespace
+}  // namespace tvs::gateway
