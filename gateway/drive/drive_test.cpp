@@ -437,6 +437,57 @@ TEST(DriveFaults, ExcessivePositionError_Emcy8611AndRecovery) {
   ExpectFaultRecovered(rig);
 }
 
+// SYNC at 1 kHz with TPDO2 (0x6041 + 0x6064) synchronous (type 1) and the whole
+// profile-position handshake on RPDO2: exactly one TPDO2 per SYNC, every SYNC, for the whole
+// move (the same as tests/vcan/gatewayd_pdo_sync_test, where the VM reaches ~150 Hz of SYNC).
+TEST(DrivePdo, SyncAt1kHz_OneTpdo2PerSync_Rpdo2MovesTo4096) {
+  Rig rig({}, Drive::DefaultTpdos());
+  EXPECT_EQ(rig.Write(0x1801, 2, 1, 1), 0u);  // TPDO2 synchronous, every SYNC
+  EXPECT_EQ(rig.Write(0x6081, 0, 300, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6083, 0, 3000, 4), 0u);
+  rig.Take(0x281);
+  int syncs = 0;
+  int tpdo2 = 0;
+  bool acked = false;
+  bool reached = false;
+  std::string last;
+  // One SYNC per ms; `rpdo` (if any) goes out right after the SYNC of that ms.
+  auto ms = [&](const char* rpdo) {
+    rig.Run(milliseconds(1));
+    rig.Frame("080#");
+    ++syncs;
+    const std::vector<std::string> t = rig.Take(0x281);
+    EXPECT_EQ(t.size(), 1u) << "SYNC " << syncs;
+    tpdo2 += static_cast<int>(t.size());
+    if (!t.empty()) {
+      last = t.back();
+      const uint16_t sw =
+          static_cast<uint16_t>(std::stoul(last.substr(6, 2) + last.substr(4, 2), nullptr, 16));
+      acked = acked || (sw & (1u << 12)) != 0;
+      reached = reached || (acked && (sw & (1u << 10)) != 0 && (sw & (1u << 12)) == 0);
+    }
+    if (rpdo != nullptr)
+      rig.Frame(rpdo);
+  };
+  ms("301#060000000000");
+  for (int i = 0; i < 20; ++i)
+    ms(nullptr);
+  ms("301#0F0000000000");
+  for (int i = 0; i < 20; ++i)
+    ms(nullptr);
+  ms("301#1F0000100000");  // new set-point, target 4096
+  for (int i = 0; i < 20 && !acked; ++i)
+    ms(nullptr);
+  EXPECT_TRUE(acked) << last;
+  ms("301#0F0000100000");
+  for (int i = 0; i < 3000 && !reached; ++i)
+    ms(nullptr);
+  EXPECT_TRUE(reached) << last;
+  EXPECT_EQ(tpdo2, syncs);
+  EXPECT_GT(syncs, 300);
+  EXPECT_NEAR(rig.Position(), 4096, 1);
+}
+
 TEST(DriveFaults, SoftwareLimit_TargetOutside_Fault8612NothingMoves) {
   Rig rig;
   EXPECT_EQ(rig.Write(0x607D, 2, 1000, 4), 0u);

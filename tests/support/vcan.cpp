@@ -24,7 +24,11 @@ Candump::Candump(const std::string& iface, const std::string& filters, uint32_t 
     std::snprintf(f, sizeof f, ",%03X:7FF", probe_id);
     arg += "," + filters + f;
   }
-  proc_ = std::make_unique<Subprocess>(std::vector<std::string>{"candump", "-L", arg});
+  // -r: a 4 MiB socket receive buffer (SO_RCVBUFFORCE as root in the VM), so candump itself
+  // does not drop frames in bursts while the test reads its pipe (at 1 kHz SYNC + TPDO in the
+  // TCG guest the default buffer lost up to 30 % of the TPDOs).
+  proc_ =
+      std::make_unique<Subprocess>(std::vector<std::string>{"candump", "-L", "-r", "4194304", arg});
   for (int attempt = 0; attempt < 200 && !ready_; ++attempt) {
     Cansend(iface, probe_);
     while (auto line = proc_->ReadLine(std::chrono::milliseconds(50))) {

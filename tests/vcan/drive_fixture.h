@@ -79,6 +79,11 @@ class DriveFixture : public ::testing::Test {
     if (gw_) {
       gw_->Signal(SIGTERM);
       EXPECT_EQ(gw_->Wait(20s), 0) << "daemon did not exit cleanly on SIGTERM";
+      // The exit counters (frames in/out, kernel drops) say where frames went on a failure.
+      if (HasFailure()) {
+        while (auto line = gw_->ReadLine(100ms))
+          std::fprintf(stderr, "%s\n", line->c_str());
+      }
     }
   }
   /// Sends "601#<data>" and returns the next 0x581 frame ("" after 5 s).
