@@ -4,6 +4,7 @@
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
+#include <poll.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -192,6 +193,24 @@ CanTxQueue::SendOutcome SocketCanBus::Send(const protocol::CanFrame& frame) {
 
 bool SocketCanBus::FlushTx() {
   return tx_queue_.FlushPending([this](const protocol::CanFrame& f) { return WriteOne(f); });
+}
+
+Result<std::optional<ReceivedFrame>, SysError> SocketCanBus::ReceiveFrameUntil(
+    std::chrono::steady_clock::time_point deadline) {
+  for (;;) {
+    GW_TRY_ASSIGN(std::optional<CanRxEvent> ev, Receive());
+    if (ev) {
+      if (auto* f = std::get_if<ReceivedFrame>(&*ev))
+        return std::optional<ReceivedFrame>(*f);
+      continue;
+    }
+    const auto left =
+        std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0)
+      return std::optional<ReceivedFrame>();
+    pollfd p{fd_, POLLIN, 0};
+    ::poll(&p, 1, static_cast<int>(left.count()));
+  }
 }
 
 Result<std::optional<CanRxEvent>, SysError> SocketCanBus::Receive() {

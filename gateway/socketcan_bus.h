@@ -83,6 +83,11 @@ class SocketCanBus {
   /// Reads one frame without blocking. std::nullopt when nothing is waiting.
   /// @returns ENETDOWN when the interface went down; other errnos as the kernel gives them.
   Result<std::optional<CanRxEvent>, SysError> Receive();
+  /// Blocks (poll on fd()) until the next data frame or `deadline`; error reports are
+  /// skipped. For tools and tests with no event loop; the daemon uses Receive() on EPOLLIN.
+  /// std::nullopt at the deadline; errors as Receive().
+  Result<std::optional<ReceivedFrame>, SysError> ReceiveFrameUntil(
+      std::chrono::steady_clock::time_point deadline);
 
   /// Frames the kernel dropped for this socket because its receive queue was full,
   /// as last reported by SO_RXQ_OVFL (a running total since Open).

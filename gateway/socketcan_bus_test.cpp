@@ -44,25 +44,12 @@ std::unique_ptr<SocketCanBus> OpenOrFail(const std::string& ifname,
 
 // Waits up to `timeout` for the next data frame (error frames are skipped).
 std::optional<ReceivedFrame> NextFrame(SocketCanBus& bus, std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  for (;;) {
-    auto ev = bus.Receive();
-    if (!ev.has_value()) {
-      ADD_FAILURE() << ev.error().Describe();
-      return std::nullopt;
-    }
-    if (ev.value()) {
-      if (auto* f = std::get_if<ReceivedFrame>(&*ev.value()))
-        return *f;
-      continue;
-    }
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-        deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0)
-      return std::nullopt;
-    pollfd p{bus.fd(), POLLIN, 0};
-    ::poll(&p, 1, static_cast<int>(left.count()));
+  auto f = bus.ReceiveFrameUntil(std::chrono::steady_clock::now() + timeout);
+  if (!f.has_value()) {
+    ADD_FAILURE() << f.error().Describe();
+    return std::nullopt;
   }
+  return f.value();
 }
 
 CanFrame FromText(const char* text) {

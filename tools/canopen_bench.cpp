@@ -27,7 +27,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using tvs::gateway::CanFilter;
-using tvs::gateway::ReceivedFrame;
 using tvs::gateway::SocketCanBus;
 using tvs::protocol::CanFrame;
 using tvs::protocol::ParseCanFrame;
@@ -64,23 +63,16 @@ bool WaitFor(SocketCanBus& bus,
              CanFrame* out = nullptr) {
   const auto deadline = Clock::now() + timeout;
   for (;;) {
-    auto ev = bus.Receive();
-    if (!ev)
-      Die(ev.error().Describe());
-    if (ev.value()) {
-      if (auto* f = std::get_if<ReceivedFrame>(&*ev.value()); f && f->frame.id == id) {
-        if (out)
-          *out = f->frame;
-        return true;
-      }
-      continue;
-    }
-    const auto left =
-        std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
-    if (left.count() <= 0)
+    auto f = bus.ReceiveFrameUntil(deadline);
+    if (!f)
+      Die(f.error().Describe());
+    if (!f.value())
       return false;
-    pollfd p{bus.fd(), POLLIN, 0};
-    ::poll(&p, 1, static_cast<int>(left.count()));
+    if (f.value()->frame.id == id) {
+      if (out)
+        *out = f.value()->frame;
+      return true;
+    }
   }
 }
 

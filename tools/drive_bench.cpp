@@ -9,7 +9,6 @@
 //       completed on the chip) through --backend serial:PTY@1000000 with lm629-sim at 1 Mbaud.
 // Run where vcan0 exists: tools/vcan-vm -t 900 -- build-link-rel/bin/drive-bench
 // Options: --requests N (per measurement), --only sync|setpoint.
-#include <poll.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -32,7 +31,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 using tvs::gateway::CanFilter;
-using tvs::gateway::ReceivedFrame;
 using tvs::gateway::SocketCanBus;
 using tvs::protocol::CanFrame;
 using tvs::protocol::ParseCanFrame;
@@ -71,20 +69,13 @@ template <typename Accept>
 bool WaitFor(SocketCanBus& bus, uint32_t id, milliseconds timeout, Accept accept) {
   const auto deadline = Clock::now() + timeout;
   for (;;) {
-    auto ev = bus.Receive();
-    if (!ev)
-      Die(ev.error().Describe());
-    if (ev.value()) {
-      if (auto* f = std::get_if<ReceivedFrame>(&*ev.value());
-          f && f->frame.id == id && accept(f->frame))
-        return true;
-      continue;
-    }
-    const auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
-    if (left.count() <= 0)
+    auto f = bus.ReceiveFrameUntil(deadline);
+    if (!f)
+      Die(f.error().Describe());
+    if (!f.value())
       return false;
-    pollfd p{bus.fd(), POLLIN, 0};
-    ::poll(&p, 1, static_cast<int>(left.count()));
+    if (f.value()->frame.id == id && accept(f.value()->frame))
+      return true;
   }
 }
 bool WaitFor(SocketCanBus& bus, uint32_t id, milliseconds timeout) {
