@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <sched.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/signalfd.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
@@ -553,6 +554,10 @@ int PtyServer::Run() {
   spec.it_interval.tv_nsec = (o_.tick_us % 1'000'000) * 1000;
   spec.it_value = spec.it_interval;
   timerfd_settime(timer_fd_, 0, &spec, nullptr);
+  // A normal task's timers may fire up to 50 µs late (the default timer slack): the wire
+  // timer would then add up to 2 × 50 µs to every round trip, a fifth of the 1 Mbaud budget.
+  // 1 ns makes its expiries exact; the cost is a few more wake-ups, which this loop wants.
+  prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   if (o_.slice_us > 0 && !RequestSchedulerSlice(o_.slice_us)) {
     std::fprintf(stderr,
                  "lm629-sim: --slice-us %lld not applied: %s\n",
