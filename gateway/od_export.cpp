@@ -46,7 +46,8 @@ std::string ExportEds(const GatewayConfig& config) {
   // Fixed, not read from a clock, so the committed file stays byte-identical until the
   // dictionary changes; bump with FileVersion when the dictionary does.
   info.creation_time = "12:00PM";
-  info.creation_date = "12-14-2026";
+  info.creation_date = "12-15-2026";
+  info.file_version = 2;  // 2: 0x2623 link statistics sub 4..15
   info.created_by = "tvs-gatewayd --print-eds";
   info.vendor_name = "TVS CANopen gateway project";
   info.product_name = "tvs-gatewayd";

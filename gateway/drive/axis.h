@@ -46,11 +46,32 @@ enum class AxisEventKind : uint8_t {
   kLinkRestored,  // it can again
 };
 
-/// Link statistics, for the drive's diagnostic objects.
+/// Link statistics, for the drive's diagnostic objects (0x2623, docs/cia402.md "Manufacturer
+/// objects"). batches_* and telemetry_snapshots are this axis's own; the rest describe the
+/// line to the chip, which both chips of one Arduino share (the same values on both axes).
+/// A backend without a real line (SimAxisBackend) leaves the line counters 0. Counters are
+/// the low 32 bits of the link's 64-bit ones (they wrap).
 struct AxisLinkStats {
   uint32_t batches_ok = 0;
   uint32_t batches_failed = 0;
   uint32_t telemetry_snapshots = 0;
+  uint32_t crc_errors = 0;      // frames dropped for a bad CRC
+  uint32_t framing_errors = 0;  // frames too short, bad escape, or too long
+  uint32_t bad_messages = 0;    // good CRC but undecodable / unexpected message
+  uint32_t retries = 0;         // request retransmissions
+  uint32_t timeouts = 0;        // requests that failed after every retry
+  uint32_t late_replies = 0;    // replies to a request no longer outstanding
+  uint32_t device_errors = 0;   // error replies from the device
+  uint32_t telemetry_lost = 0;  // gaps in the telemetry frame sequence
+  uint32_t device_resets = 0;   // device reboots seen while the link was up
+  uint32_t reconnects = 0;      // handshakes completed after the first one
+  /// Round trip (first transmission to reply) percentiles as the upper bound in µs of the
+  /// link's histogram bucket that holds them (RttHistogram::kUpperBoundsUs: the true value is
+  /// below this and at least the bound below it); 0 = no round trip yet, 0xFFFFFFFF = in the
+  /// overflow bucket (500 ms or more).
+  uint32_t rtt_p50_bound_us = 0;
+  uint32_t rtt_p99_bound_us = 0;
+  friend bool operator==(const AxisLinkStats&, const AxisLinkStats&) = default;
 };
 
 class AxisBackend {

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdlib>
+#include <iterator>
 #include <limits>
 #include <utility>
 
@@ -94,10 +95,23 @@ constexpr OdEntry kDriveEntries[] = {
     Var(kObjRawStatus, "LM629 status byte", T::kUnsigned8, A::kRo, true, 0),
     Var(kObjRawSignals, "LM629 signals register", T::kUnsigned16, A::kRo, true, 0),
     Var(kObjTelemetryAge, "LM629 telemetry age", T::kUnsigned16, A::kRo, true, 0xFFFF),
-    OdHighestSubIndex(kObjLinkStatistics, OdObjectType::kRecord, "LM629 link statistics", 3),
+    // Sub 1..3 per axis; 4..15 the serial line's counters (AxisLinkStats; 0 for --backend sim).
+    OdHighestSubIndex(kObjLinkStatistics, OdObjectType::kRecord, "LM629 link statistics", 15),
     Sub(kObjLinkStatistics, 1, "Batches completed", T::kUnsigned32, A::kRo, 0),
     Sub(kObjLinkStatistics, 2, "Batches failed", T::kUnsigned32, A::kRo, 0),
     Sub(kObjLinkStatistics, 3, "Telemetry snapshots", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 4, "CRC errors", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 5, "Framing errors", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 6, "Undecodable messages", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 7, "Request retries", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 8, "Request timeouts", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 9, "Late replies", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 10, "Device error replies", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 11, "Telemetry frames lost", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 12, "Device resets", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 13, "Link reconnects", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 14, "Round trip p50 bound us", T::kUnsigned32, A::kRo, 0),
+    Sub(kObjLinkStatistics, 15, "Round trip p99 bound us", T::kUnsigned32, A::kRo, 0),
     Var(0x6007, "Abort connection option code", T::kInteger16, A::kRw, false, 1, 0, 3),
     Var(0x603F, "Error code", T::kUnsigned16, A::kRo, true, 0),
     Var(0x6040, "Controlword", T::kUnsigned16, A::kRw, true, 0),
@@ -358,6 +372,12 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
         break;
       case AxisEventKind::kLinkRestored:
         link_up_ = true;
+        // An initialisation refused while the link was down (e.g. the first one, before the
+        // serial handshake) is retried now rather than after init_retry: the drive is ready
+        // one handshake after the port opened. The retry timer stays for failures with the
+        // link up (a chip that does not answer), so this cannot loop.
+        if (!chip_initialized_ && !init_in_flight_)
+          init_retry_at_ = now_;
         break;
     }
   });
@@ -655,7 +675,31 @@ Result<uint32_t, SdoAbort> Drive::AccelerationWord() const {
   return *w;
 }
 
-void Drive::StartStop(StopPurpose purpose, bool abrupt, bool motor_off_after) {
+// PVM quick stop ramp: LTRJ (velocity mode, same direction and velocity, acceleration :=
+// 0x6085) + STT, which the chip accepts while running in velocity mode (docs/simulator.md
+// "acceleration-change rule"), so the smooth stop that follows decelerates at 0x6085. The word
+// is capped at the velocity word (datasheet p20: A <= V), as for every start. nullopt when
+// 0x6085 or the velocity cannot be represented (the caller then stops abruptly).
+std::optional<lm629::BusBatch> Drive::QuickStopAccelerationBatch(double running_rpm) {
+  const auto cmd = units_.VelocityCommandFromRpm(running_rpm);
+  const auto acc = units_.AccelerationWordFromRpmPerS(Get<uint32_t>(0x6085));
+  if (!cmd.has_value() || !acc.has_value() || cmd->word == 0)
+    return std::nullopt;
+  lm629::TrajectoryParams p;
+  p.mode = lm629::TrajectoryMode::Velocity(cmd->direction);
+  p.acceleration = std::min(*acc, cmd->word);
+  p.velocity = cmd->word;
+  auto b = lm629::MakeLoadAndStartBatch(p);
+  if (!b.has_value())
+    return std::nullopt;
+  loaded_acceleration_word_ = p.acceleration;
+  return *b;
+}
+
+void Drive::StartStop(StopPurpose purpose,
+                      bool abrupt,
+                      bool motor_off_after,
+                      const std::optional<lm629::BusBatch>& before) {
   StopJob job;
   job.purpose = purpose;
   job.motor_off_after = motor_off_after;
@@ -664,9 +708,11 @@ void Drive::StartStop(StopPurpose purpose, bool abrupt, bool motor_off_after) {
   running_velocity_rpm_.reset();
   lm629::TrajectoryParams p;
   p.stop = abrupt ? lm629::StopMode::kAbruptly : lm629::StopMode::kSmoothly;
-  auto b = lm629::MakeLoadAndStartBatch(p);
-  GW_CHECK(b.has_value());
-  Submit(*b, [this, purpose](Result<lm629::BusReply, lm629::Lm629Error> r) {
+  auto stop = lm629::MakeLoadAndStartBatch(p);
+  GW_CHECK(stop.has_value());
+  lm629::BusBatch b = before.value_or(lm629::BusBatch{});
+  b.Append(*stop);
+  Submit(b, [this, purpose](Result<lm629::BusReply, lm629::Lm629Error> r) {
     if (!stop_.has_value() || stop_->purpose != purpose)
       return;  // superseded
     const std::optional<AxisTelemetry> t = axis_.telemetry();
@@ -811,17 +857,27 @@ void Drive::ApplyTransition(const Transition& t) {
       break;
     case 11: {
       const int16_t qs = Get<int16_t>(0x605A);
+      // What the chip runs now in profile velocity mode (before ResetModeState forgets it).
+      const std::optional<double> running_rpm =
+          mode_ == kModeProfileVelocity && velocity_running_ ? running_velocity_rpm_ : std::nullopt;
       ResetModeState();
       if (t.count == 2) {  // option 0: coast (11 + 12)
         stop_.reset();
         SubmitMotorOff();
         break;
       }
-      // 1/5: slow-down ramp (the chip's one acceleration); 2-4/6-8: quick stop ramp = the
-      // LM629's abrupt stop (maximum deceleration; 0x6085 cannot be represented).
+      // 1/5: slow-down ramp (the chip's one acceleration). 2/6: quick stop ramp 0x6085; the
+      // chip takes a new acceleration only in velocity mode (an acceleration change during a
+      // position-mode move is a command error), so PVM ramps down at 0x6085 and everything
+      // else stops abruptly (maximum deceleration). 3/4/7/8 (current/voltage limit): abrupt.
+      const bool ramp_6085 = (qs == 2 || qs == 6) && running_rpm.has_value();
+      std::optional<lm629::BusBatch> preload;
+      if (ramp_6085)
+        preload = QuickStopAccelerationBatch(*running_rpm);
       StartStop(StopPurpose::kQuickStop,
-                /*abrupt=*/qs != 1 && qs != 5,
-                !PowerStateMachine::QuickStopStays(qs));
+                /*abrupt=*/!preload.has_value() && qs != 1 && qs != 5,
+                !PowerStateMachine::QuickStopStays(qs),
+                preload);
       break;
     }
     case 12:
@@ -1176,9 +1232,23 @@ void Drive::UpdateFromTelemetry() {
       0,
       static_cast<uint16_t>(age == Duration::max() ? 0xFFFF : std::min<int64_t>(age_ms, 0xFFFF)));
   const AxisLinkStats s = axis_.link_stats();
-  od().Set<uint32_t>(kObjLinkStatistics, 1, s.batches_ok);
-  od().Set<uint32_t>(kObjLinkStatistics, 2, s.batches_failed);
-  od().Set<uint32_t>(kObjLinkStatistics, 3, s.telemetry_snapshots);
+  const uint32_t link_values[] = {s.batches_ok,
+                                  s.batches_failed,
+                                  s.telemetry_snapshots,
+                                  s.crc_errors,
+                                  s.framing_errors,
+                                  s.bad_messages,
+                                  s.retries,
+                                  s.timeouts,
+                                  s.late_replies,
+                                  s.device_errors,
+                                  s.telemetry_lost,
+                                  s.device_resets,
+                                  s.reconnects,
+                                  s.rtt_p50_bound_us,
+                                  s.rtt_p99_bound_us};
+  for (size_t i = 0; i < std::size(link_values); ++i)
+    od().Set<uint32_t>(kObjLinkStatistics, static_cast<uint8_t>(i + 1), link_values[i]);
 
   const std::optional<AxisTelemetry> t = axis_.telemetry();
   if (!t.has_value() || (last_telemetry_ && last_telemetry_->sequence == t->sequence))
@@ -1459,10 +1529,11 @@ void Drive::OnHeartbeat(const protocol::canopen::HeartbeatEvent& ev) {
   }
 }
 
-void Drive::OnNmt(protocol::canopen::NmtState,
+void Drive::OnNmt(protocol::canopen::NmtState from,
                   protocol::canopen::NmtState to,
                   protocol::canopen::NmtReset reset) {
-  remote_ = to == protocol::canopen::NmtState::kOperational;
+  using protocol::canopen::NmtState;
+  remote_ = to == NmtState::kOperational;
   if (node_ != nullptr && reset == protocol::canopen::NmtReset::kApplication) {
     // Reset node: the dictionary is back at its defaults; so is the drive. The chip keeps
     // running, so it is switched off and reloaded.
@@ -1482,6 +1553,15 @@ void Drive::OnNmt(protocol::canopen::NmtState,
     filter_dirty_ = threshold_dirty_ = true;
   }
   UpdateStatusword();
+  if (node_ != nullptr && to == NmtState::kOperational && from != NmtState::kOperational) {
+    // Entering operational, the Node sends every event-driven TPDO once, packed after this
+    // callback returns (Node::HandleTransition, PdoEngine::OnEnterOperational), so with the
+    // values just set. Those values count as notified: otherwise the next Tick reports the
+    // remote bit's change again and TPDO1/TPDO2 go out twice with the same statusword.
+    notified_statusword_ = statusword_;
+    notified_mode_ = mode_;
+    notified_error_code_ = Get<uint16_t>(0x603F);
+  }
 }
 
 }  // namespace tvs::gateway

@@ -167,7 +167,12 @@ class Drive {
   void SubmitEnable();
   void SubmitMotorOff(std::function<void()> then = {});
   void SubmitClearFlags(std::function<void()> then = {});
-  void StartStop(StopPurpose purpose, bool abrupt, bool motor_off_after);
+  /// `before` runs in the same batch ahead of the stop (the PVM quick stop's acceleration).
+  void StartStop(StopPurpose purpose,
+                 bool abrupt,
+                 bool motor_off_after,
+                 const std::optional<lm629::BusBatch>& before = std::nullopt);
+  std::optional<lm629::BusBatch> QuickStopAccelerationBatch(double running_rpm);
   void StepStop();
   Result<uint32_t, protocol::canopen::SdoAbort> AccelerationWord() const;
 

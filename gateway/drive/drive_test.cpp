@@ -570,6 +570,45 @@ TEST(Drive, QuickStop_Option2_StopsThenSwitchOnDisabled) {
   EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
 }
 
+// 0x605A = 2 in profile velocity: the chip takes 0x6085 as its acceleration while running in
+// velocity mode, so the quick stop ramps down at 2000 rpm/s (600 rpm -> 0 in 300 ms) instead
+// of the abrupt stop position mode gets (QuickStop_Option2_StopsThenSwitchOnDisabled).
+TEST(Drive, QuickStop_ProfileVelocityOption2_RampsDownAt6085) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Write(0x60FF, 0, 600, 4), 0u);
+  EXPECT_EQ(rig.Write(0x6085, 0, 2000, 4), 0u);
+  rig.Enable();
+  rig.Run(milliseconds(200));
+  ASSERT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 600, 20);
+  rig.TakeEmcy();
+  rig.Controlword(0x000B);
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x07);  // Quick Stop Active
+  rig.Run(milliseconds(100));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 400, 30);  // 600 - 2000 * 0.1
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x07);
+  const TimePoint ramp_from = rig.now() - milliseconds(100);
+  ASSERT_TRUE(rig.RunUntil([&] { return rig.Statusword() == 0x0240; }));
+  const auto ramp_ms = std::chrono::duration_cast<milliseconds>(rig.now() - ramp_from).count();
+  EXPECT_NEAR(static_cast<double>(ramp_ms), 300.0, 25.0);
+  EXPECT_TRUE(rig.axis().axis().chip().output().motor_off);
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::IsEmpty());  // no command error
+}
+
+// Entering operational, the Node sends each event TPDO once with the present values; the
+// drive's own change report of the remote bit (0x0040 -> 0x0240) must not send them again.
+TEST(DrivePdo, NmtStart_EventTpdosSentOnceWithTheStatusword) {
+  Rig rig({}, Drive::DefaultTpdos());
+  rig.Frame("000#8001");  // pre-operational: no PDOs
+  rig.Run(milliseconds(30));
+  EXPECT_THAT(rig.Take(0x181), ::testing::IsEmpty());
+  rig.Frame("000#0101");
+  rig.Run(milliseconds(30));
+  EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre("181#4002"));  // (Take clears all)
+  rig.Controlword(0x06);                                             // a real change still goes out
+  EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre("181#2102"));
+}
+
 TEST(Drive, QuickStop_Option6_StaysInQuickStopThenTransition16) {
   Rig rig;
   EXPECT_EQ(rig.Write(0x605A, 0, 6, 2), 0u);
@@ -653,6 +692,9 @@ TEST(Drive, DiagnosticObjects_ServeRawChipStateAndLinkStatistics) {
   EXPECT_EQ(rig.Read(0x2623, 1), 5u);                // the five initialisation batches
   EXPECT_EQ(rig.Read(0x2623, 2), 0u);
   EXPECT_GE(rig.Read(0x2623, 3), 9u);
+  EXPECT_EQ(rig.Read(0x2623, 0), 15u);
+  for (uint8_t sub = 4; sub <= 15; ++sub)
+    EXPECT_EQ(rig.Read(0x2623, sub), 0u) << int(sub);  // no serial line: its counters stay 0
   EXPECT_EQ(rig.Read(0x60FB, 1), 1000u);
   EXPECT_EQ(rig.Read(kObjIntegrationLimit, 0), 2000u);
 }

@@ -15,8 +15,15 @@ using lm629::BusOpKind;
 using lm629::Lm629Error;
 using protocol::link::ErrorCode;
 
-// Reset-complete value of the status byte, masked (reference/lm629.md §2.5; as kWaitReset).
-constexpr uint8_t kResetMask = 0xBF;
+// Reset-complete value of the status byte, masked (reference/lm629.md §2.5; as kWaitReset):
+// bit 6 (breakpoint, 84h/C4h) and also bit 1 (command error). The device's telemetry stream
+// samples every chip every period, also during this chip's ~1 ms reset window: a sample whose
+// command byte the resetting chip ignored reads data it did not ask for, which latches command
+// error (sim/lm629_chip.cpp; UNCERTAIN on a real LM629). That flag says nothing about the
+// reset; the batch's RSTI clears it and its final status read (CheckResetReply: 80h/C0h) still
+// proves it cleared. Without bit 1 masked, a reset overlapping a sample fails every time
+// (SerialDrive.PowerUp_ChipInitOverLink_BothNodesSwitchOnDisabled, chip 1: 86h).
+constexpr uint8_t kResetMask = 0xBD;
 constexpr uint8_t kResetDone = 0x84;
 
 Lm629Error ToLm629Error(const LinkFailure& f) {
@@ -221,6 +228,25 @@ void SerialAxisBackend::OnSample(const protocol::link::ChipSample& s,
   ++stats_.telemetry_snapshots;
 }
 
+AxisLinkStats SerialAxisBackend::DoLinkStats() const {
+  AxisLinkStats s = stats_;
+  const LinkStats& l = hub_.client_.stats();
+  auto low32 = [](uint64_t v) { return static_cast<uint32_t>(v); };  // counters wrap
+  s.crc_errors = low32(l.crc_errors);
+  s.framing_errors = low32(l.framing_errors + l.oversize);
+  s.bad_messages = low32(l.bad_messages);
+  s.retries = low32(l.retries);
+  s.timeouts = low32(l.timeouts);
+  s.late_replies = low32(l.duplicates);
+  s.device_errors = low32(l.device_errors);
+  s.telemetry_lost = low32(l.telemetry_lost);
+  s.device_resets = low32(l.device_resets);
+  s.reconnects = hub_.connections_ > 0 ? hub_.connections_ - 1 : 0;
+  s.rtt_p50_bound_us = RttQuantileBoundUs(l.rtt, 0.50);
+  s.rtt_p99_bound_us = RttQuantileBoundUs(l.rtt, 0.99);
+  return s;
+}
+
 void SerialAxisBackend::SetLinkLost(bool lost, TimePoint at) {
   if (lost == link_lost_)
     return;
@@ -231,6 +257,21 @@ void SerialAxisBackend::SetLinkLost(bool lost, TimePoint at) {
 // ---------------------------------------------------------------------------------------
 // SerialAxisHub
 // ---------------------------------------------------------------------------------------
+
+uint32_t RttQuantileBoundUs(const RttHistogram& histogram, double q) {
+  const uint64_t total = histogram.total();
+  if (total == 0)
+    return 0;
+  const double exact_rank = std::ceil(q * static_cast<double>(total));
+  const uint64_t rank = std::clamp<uint64_t>(static_cast<uint64_t>(exact_rank), 1, total);
+  uint64_t seen = 0;
+  for (size_t i = 0; i < RttHistogram::kUpperBoundsUs.size(); ++i) {
+    seen += histogram.counts[i];
+    if (seen >= rank)
+      return RttHistogram::kUpperBoundsUs[i];
+  }
+  return 0xFFFFFFFFu;  // the overflow bucket
+}
 
 uint16_t SerialAxisHub::RateForBaud(uint32_t baud) {
   if (baud >= 500000)

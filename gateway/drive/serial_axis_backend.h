@@ -17,7 +17,8 @@
 //    kProtocolError.
 //  * A batch with kWaitReset (lm629::MakeResetBatch) cannot go over the link as one
 //    transaction: it is split at the wait. The part before runs, then the status byte is read
-//    with one-op transactions until (s & 0xBF) == 0x84 (reference/lm629.md §2.5), for at most
+//    with one-op transactions until (s & 0xBD) == 0x84 (reference/lm629.md §2.5; bit 1 masked:
+//    see kResetMask in the .cpp), for at most
 //    Params::reset_poll_limit (else kResetFailed), then the rest runs. No other batch of the
 //    same chip starts in between (a later batch waits for the split one to finish). Its final
 //    "wait-not-busy + status read" is done the same way (polls until bit 0 is clear), because
@@ -89,7 +90,8 @@ class SerialAxisBackend final : public AxisBackend {
   void DoSubmit(const lm629::BusBatch& batch, Completion done) override;
   std::optional<AxisTelemetry> DoTelemetry() const override { return published_; }
   size_t DoPending() const override { return jobs_.size(); }
-  AxisLinkStats DoLinkStats() const override { return stats_; }
+  /// Own batch/snapshot counters plus the shared LinkClient's line counters (read now).
+  AxisLinkStats DoLinkStats() const override;
 
   // Hub side.
   void StartJobs(TimePoint now);
@@ -113,6 +115,12 @@ class SerialAxisBackend final : public AxisBackend {
   bool seen_telemetry_ = false;
   AxisLinkStats stats_;
 };
+
+/// The upper bound in µs of the RttHistogram bucket that holds the round trip of rank
+/// ceil(q * total) (q in (0, 1]): the q-quantile is below the returned value (a bucket holds
+/// [previous bound, bound)). 0 when the histogram is empty; 0xFFFFFFFF when that round trip is
+/// in the overflow bucket (at or above the last bound, 500 ms).
+uint32_t RttQuantileBoundUs(const RttHistogram& histogram, double q);
 
 class SerialAxisHub {
  public:

@@ -77,10 +77,16 @@ class Rig {
       a.node->Start(now_);
       a.drive->Attach(*a.node, now_);
     }
-    // Handshake and telemetry take ~10 ms; the drives' first initialisation ran before the
-    // link was up (refused: kLinkError), so they retry after DriveConfig::init_retry (500 ms).
+    // The drives' first initialisation ran before the link was up (refused: kLinkError); the
+    // handshake's kLinkRestored starts the retry at once (both done ~12 ms after open).
     GW_CHECK(RunUntil(
-        [&] { return axes_[0].drive->chip_initialized() && axes_[1].drive->chip_initialized(); },
+        [&] {
+          if (ready_at_ && !init_submitted_at_ && hub_.backend(0).pending() > 0)
+            init_submitted_at_ = now_;
+          if (!switch_on_disabled_at_ && axes_[0].drive->state() != PowerState::kNotReadyToSwitchOn)
+            switch_on_disabled_at_ = now_;
+          return axes_[0].drive->chip_initialized() && axes_[1].drive->chip_initialized();
+        },
         milliseconds(1000)));
     init_done_at_ = now_;
     Frame("000#0100");  // NMT start all
@@ -89,12 +95,17 @@ class Rig {
 
   void Step() {
     now_ += kStep;
+    std::vector<uint8_t> in;
     if (!link_cut_) {
       arduino_.AdvanceTo(std::chrono::duration_cast<std::chrono::nanoseconds>(now_ - kT0).count());
-      const std::vector<uint8_t> in = arduino_.TakeHostBytes();
-      if (!in.empty())
-        client_.OnBytes(in, now_);
+      in = arduino_.TakeHostBytes();
     }
+    if (fault_ || !segment_.empty())
+      in = Tap(in);
+    if (!in.empty())
+      client_.OnBytes(in, now_);
+    if (!ready_at_ && client_.state() == LinkState::kReady)
+      ready_at_ = now_;
     const auto due = client_.NextDeadline();
     if (due && now_ >= *due)
       client_.Tick(now_);
@@ -195,18 +206,78 @@ class Rig {
   }
 
   void CutLink() { link_cut_ = true; }
+  void RestoreLink() { link_cut_ = false; }
+  // Fault on the device -> host wire: the next whole frame of message type `type` is dropped,
+  // or one of its bytes is flipped (the client then sees a CRC error). Frames are found by
+  // their 7E flags; while armed, bytes are held until their frame's closing flag.
+  enum class WireFault : uint8_t { kDrop, kCorrupt };
+  void ArmFault(protocol::link::MessageType type, WireFault fault) {
+    fault_ = Fault{static_cast<uint8_t>(type), fault};
+  }
+  bool fault_armed() const { return fault_.has_value(); }
   sim::SimArduino& arduino() { return arduino_; }
   LinkClient& client() { return client_; }
   SerialAxisHub& hub() { return hub_; }
   Drive& drive(uint8_t chip) { return *axes_[chip].drive; }
   TimePoint now() const { return now_; }
   TimePoint init_done_at() const { return init_done_at_; }
+  // When the client first reached kReady (the device's hello reply arrived).
+  std::optional<TimePoint> ready_at() const { return ready_at_; }
+  // When chip 0's first batch after ready_at() was submitted (the drive's init), and when
+  // node 1 left Not Ready To Switch On, recorded by the constructor's pump.
+  std::optional<TimePoint> init_submitted_at() const { return init_submitted_at_; }
+  std::optional<TimePoint> switch_on_disabled_at() const { return switch_on_disabled_at_; }
 
  private:
   struct Axis {
     std::unique_ptr<Node> node;
     std::unique_ptr<Drive> drive;
   };
+  struct Fault {
+    uint8_t type;
+    WireFault kind;
+  };
+  // Passes `in` through frame by frame (segments between 7E flags), applying the armed fault
+  // to the first matching frame; an unfinished frame is held until its closing flag.
+  std::vector<uint8_t> Tap(const std::vector<uint8_t>& in) {
+    std::vector<uint8_t> out;
+    for (uint8_t byte : in) {
+      if (!fault_) {
+        out.insert(out.end(), segment_.begin(), segment_.end());
+        segment_.clear();
+        out.push_back(byte);
+        continue;
+      }
+      if (byte != protocol::link::kFlag) {
+        segment_.push_back(byte);
+        continue;
+      }
+      // Content byte 1 is the message type (never escaped for the types used here).
+      if (segment_.size() >= 2 && segment_[1] == fault_->type) {
+        if (fault_->kind == WireFault::kDrop) {
+          segment_.clear();
+        } else {
+          for (size_t i = 3; i < segment_.size(); ++i) {
+            const uint8_t b = segment_[i];
+            if (b != 0x7C && b != 0x7D && b != 0x7E && b != 0x7F && segment_[i - 1] != 0x7D) {
+              segment_[i] = static_cast<uint8_t>(b ^ 0x01);
+              break;
+            }
+          }
+        }
+        fault_.reset();
+      }
+      out.insert(out.end(), segment_.begin(), segment_.end());
+      segment_.clear();
+      out.push_back(byte);
+    }
+    if (!fault_) {
+      out.insert(out.end(), segment_.begin(), segment_.end());
+      segment_.clear();
+    }
+    return out;
+  }
+
   uint32_t Transfer(uint8_t node_id, const CanFrame& req, uint32_t* value) {
     const size_t before = sent_.size();
     Axis& a = axes_[node_id - 1];
@@ -237,6 +308,11 @@ class Rig {
   Axis axes_[2];
   std::vector<CanFrame> sent_;
   bool link_cut_ = false;
+  std::optional<Fault> fault_;
+  std::vector<uint8_t> segment_;  // device -> host bytes of an unfinished frame (Tap)
+  std::optional<TimePoint> ready_at_;
+  std::optional<TimePoint> init_submitted_at_;
+  std::optional<TimePoint> switch_on_disabled_at_;
 };
 
 TEST(SerialAxisBackend, ResetBatch_SplitAtWaitReset_PassesResetCheck) {
@@ -307,15 +383,124 @@ TEST(SerialAxisBackend, Telemetry_StreamEnabledOnConnect_SnapshotsFresh) {
 
 TEST(SerialDrive, PowerUp_ChipInitOverLink_BothNodesSwitchOnDisabled) {
   Rig rig;
-  // First attempt refused before the handshake (5 batches), the retry 500 ms later passes.
-  EXPECT_GE(rig.init_done_at() - kT0, milliseconds(500));
-  EXPECT_LE(rig.init_done_at() - kT0, milliseconds(520));
+  // The first attempt is refused before the handshake (5 batches complete kLinkError); the
+  // link's kLinkRestored (handshake done) starts the retry at once, not init_retry (500 ms)
+  // later: the init batch goes out in the same pump step as the hello reply arrived.
+  ASSERT_TRUE(rig.ready_at().has_value());
+  ASSERT_TRUE(rig.init_submitted_at().has_value());
+  ASSERT_TRUE(rig.switch_on_disabled_at().has_value());
+  EXPECT_EQ(*rig.ready_at() - kT0, microseconds(700));   // boot hello, hello, reply at 1 Mbd
+  EXPECT_EQ(*rig.init_submitted_at(), *rig.ready_at());  // same pump step (was +500 ms)
+  // The RESET check, MSKI, LPES, LFIL+UDF and RSTI over the link: Switch On Disabled 7.7 ms
+  // after the hello reply (chip 0; chip 1's batches share the line: both done at 12.2 ms).
+  EXPECT_EQ(*rig.switch_on_disabled_at() - *rig.ready_at(), microseconds(7700));
+  EXPECT_EQ(rig.init_done_at() - kT0, microseconds(12200));
   for (uint8_t chip = 0; chip < 2; ++chip) {
     EXPECT_TRUE(rig.drive(chip).chip_initialized()) << int(chip);
     EXPECT_EQ(rig.Statusword(chip + 1), 0x0240) << int(chip);
     EXPECT_EQ(rig.hub().backend(chip).link_stats().batches_failed, 5u);
     EXPECT_EQ(rig.hub().backend(chip).link_stats().batches_ok, 5u);
   }
+}
+
+// 0x2623 after a scripted fault sequence on the wire: one transaction reply corrupted (CRC
+// error, the retry is answered from the device's duplicate cache), one dropped (retry), one
+// telemetry frame dropped (a sequence gap), then the line cut for one request (every retry
+// times out). Sub 1..3 are the axis's own counters, sub 4..15 the shared line's.
+TEST(SerialDrive, LinkStatistics_ScriptedFaults_ExactCountersIn2623) {
+  Rig rig;
+  using protocol::link::MessageType;
+  lm629::BusBatch rdrp;
+  rdrp.AppendCommand(lm629::Lm629Command::kReadRealPosition);
+  rdrp.AppendReadLong();
+  std::vector<Result<lm629::BusReply, lm629::Lm629Error>> results;
+  auto submit_and_wait = [&] {
+    const size_t before = results.size();
+    rig.hub().backend(0).Submit(
+        rdrp, [&](Result<lm629::BusReply, lm629::Lm629Error> r) { results.push_back(r); });
+    return rig.RunUntil([&] { return results.size() > before; }, milliseconds(100));
+  };
+  rig.ArmFault(MessageType::kTransactionReply, Rig::WireFault::kCorrupt);
+  ASSERT_TRUE(submit_and_wait());
+  EXPECT_FALSE(rig.fault_armed());
+  EXPECT_EQ(rig.client().stats().crc_errors, 1u);
+  EXPECT_EQ(rig.client().stats().retries, 1u);
+  rig.ArmFault(MessageType::kTransactionReply, Rig::WireFault::kDrop);
+  ASSERT_TRUE(submit_and_wait());
+  EXPECT_FALSE(rig.fault_armed());
+  EXPECT_EQ(rig.client().stats().retries, 2u);
+  rig.ArmFault(MessageType::kTelemetry, Rig::WireFault::kDrop);
+  ASSERT_TRUE(rig.RunUntil([&] { return !rig.fault_armed(); }, milliseconds(10)));
+  rig.Run(milliseconds(5));
+  // No byte either way (the device is frozen, so it sends no telemetry meanwhile): the read
+  // fails after 3 retries, the link is suspect, both drives fault 0x7500 and submit their
+  // motor off, which goes out once the line is back (one more retry).
+  rig.CutLink();
+  ASSERT_TRUE(submit_and_wait());
+  EXPECT_EQ(rig.client().stats().timeouts, 1u);
+  rig.RestoreLink();
+  rig.Run(milliseconds(20));
+  ASSERT_EQ(results.size(), 3u);
+  EXPECT_TRUE(results[0].has_value());
+  EXPECT_TRUE(results[1].has_value());
+  EXPECT_THAT(results[2], IsError(lm629::Lm629Error::kLinkError));
+  EXPECT_EQ(rig.Read(1, 0x603F, 0), 0x7500u);
+  EXPECT_EQ(rig.Read(2, 0x603F, 0), 0x7500u);
+
+  for (uint8_t node = 1; node <= 2; ++node) {
+    SCOPED_TRACE(node);
+    EXPECT_EQ(rig.Read(node, 0x2623, 0), 15u);
+    // Per axis: 5 init batches + the fault's motor off completed (+ 2 reads on node 1); 5
+    // refused before the handshake failed (+ the read during the cut on node 1).
+    EXPECT_EQ(rig.Read(node, 0x2623, 1), node == 1 ? 8u : 6u);
+    EXPECT_EQ(rig.Read(node, 0x2623, 2), node == 1 ? 6u : 5u);
+    EXPECT_EQ(rig.Read(node, 0x2623, 3),
+              rig.hub().backend(static_cast<uint8_t>(node - 1)).link_stats().telemetry_snapshots);
+    // The shared line, the same on both nodes.
+    EXPECT_EQ(rig.Read(node, 0x2623, 4), 1u);   // the corrupted reply
+    EXPECT_EQ(rig.Read(node, 0x2623, 5), 0u);   // framing
+    EXPECT_EQ(rig.Read(node, 0x2623, 6), 0u);   // undecodable
+    EXPECT_EQ(rig.Read(node, 0x2623, 7), 6u);   // 1 + 1 + 3 (the cut read) + 1 (motor off)
+    EXPECT_EQ(rig.Read(node, 0x2623, 8), 1u);   // the cut read
+    EXPECT_EQ(rig.Read(node, 0x2623, 9), 1u);   // the reply to the hello the boot hello superseded
+    EXPECT_EQ(rig.Read(node, 0x2623, 10), 0u);  // device error replies
+    EXPECT_EQ(rig.Read(node, 0x2623, 11), 1u);  // the dropped telemetry frame
+    EXPECT_EQ(rig.Read(node, 0x2623, 12), 0u);  // device resets
+    EXPECT_EQ(rig.Read(node, 0x2623, 13), 0u);  // reconnects
+    // Round trips: most take 200-500 µs at 1 Mbd (bucket bound 500); the top 1 % holds the
+    // motor off sent during the cut and answered after it (5-10 ms bucket).
+    EXPECT_EQ(rig.Read(node, 0x2623, 14), 500u);
+    EXPECT_EQ(rig.Read(node, 0x2623, 15), 10000u);
+  }
+  EXPECT_EQ(rig.Read(1, 0x2623, 14), RttQuantileBoundUs(rig.client().stats().rtt, 0.5));
+  EXPECT_EQ(rig.Read(1, 0x2623, 15), RttQuantileBoundUs(rig.client().stats().rtt, 0.99));
+}
+
+TEST(SerialAxisBackend, RttQuantileBound_BucketUpperBound) {
+  RttHistogram h;
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.5), 0u);  // no round trip yet
+  h.counts[2] = 13;                           // [200, 500) µs
+  h.counts[3] = 1;                            // [500, 1000)
+  h.counts[4] = 6;                            // [1000, 2000)
+  h.counts[5] = 2;                            // [2000, 5000)
+  // 22 round trips: rank 11 is in bucket 2, rank ceil(21.78) = 22 in bucket 5.
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.5), 500u);
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.99), 5000u);
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.59), 500u);   // rank 13: the last of bucket 2
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.60), 1000u);  // rank 14
+  h.counts[11] = 1;                               // 500 ms or more
+  EXPECT_EQ(RttQuantileBoundUs(h, 0.99), 0xFFFFFFFFu);
+}
+
+TEST(SerialDrive, NmtStart_StatuswordTpdoOnce) {
+  Rig rig;
+  rig.Frame("000#8001");  // node 1 to pre-operational: no PDOs, remote bit off
+  rig.Run(milliseconds(30));
+  EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre());
+  rig.Frame("000#0101");
+  rig.Run(milliseconds(30));
+  EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre("181#4002"));
+  EXPECT_THAT(rig.Take(0x281), ::testing::ElementsAre("281#400200000000"));
 }
 
 TEST(SerialDrive, ProfilePositionMove_ReachesTargetWithBit10_OtherChipStill) {
@@ -383,6 +568,8 @@ TEST(SerialDrive, ArduinoReset_Fault5000ThenReinitialised) {
   EXPECT_EQ(rig.Read(1, 0x603F, 0), 0x5000u);
   EXPECT_EQ(rig.Statusword(1), 0x0208);
   EXPECT_EQ(rig.hub().connections(), 2u);
+  EXPECT_EQ(rig.Read(1, 0x2623, 12), 1u);  // device resets
+  EXPECT_EQ(rig.Read(1, 0x2623, 13), 1u);  // reconnects: the handshake after the reboot
   ASSERT_TRUE(rig.RunUntil([&] { return rig.drive(0).chip_initialized(); }, milliseconds(100)));
   rig.Controlword(1, 0x00);
   rig.Controlword(1, 0x80);  // fault reset

@@ -91,6 +91,8 @@ class SimAxisBackend final : public AxisBackend {
   void DoSubmit(const lm629::BusBatch& batch, Completion done) override;
   std::optional<AxisTelemetry> DoTelemetry() const override { return published_; }
   size_t DoPending() const override { return queue_.size() + finished_.size(); }
+  /// Batches and snapshots only: there is no serial line, so its counters (CRC errors,
+  /// retries, round trips, ...) stay 0 (SetLinkUp(false) fails batches, counted as failed).
   AxisLinkStats DoLinkStats() const override { return stats_; }
 
   void RunAxisTo(TimePoint t);
