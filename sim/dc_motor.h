@@ -67,14 +67,22 @@ class DcMotor {
   // passed in (d must be Discretised(dt, series) of this motor). Same arithmetic, so the
   // same results to the last bit.
   void StepWith(const Zoh& d, double source_V, double load_Nm) {
-    const Eigen::Vector2d u(source_V, load_Nm);
-    state_.x = d.phi * state_.x + d.gamma * u;
+    state_.x = NextWith(d, source_V, load_Nm);
   }
   void StepLockedWith(const Zoh& d, double source_V) {
-    const double a = d.locked_decay;
-    state_.x(0) =
-        state_.x(0) * a + (source_V / (params_.resistance_Ohm + d.series_Ohm)) * (1.0 - a);
+    state_.x(0) = LockedCurrentWith(d, source_V);
     state_.x(1) = 0.0;
+  }
+  /// The state StepWith would reach, without changing the state (a caller that may reject
+  /// the step then needs no copy to restore).
+  Eigen::Vector3d NextWith(const Zoh& d, double source_V, double load_Nm) const {
+    const Eigen::Vector2d u(source_V, load_Nm);
+    return d.phi * state_.x + d.gamma * u;
+  }
+  /// The current StepLockedWith would reach, without changing the state.
+  double LockedCurrentWith(const Zoh& d, double source_V) const {
+    const double a = d.locked_decay;
+    return state_.x(0) * a + (source_V / (params_.resistance_Ohm + d.series_Ohm)) * (1.0 - a);
   }
   /// d must have series_Ohm = 0.
   double VoltageToReachCurrentWith(const Zoh& d, double target_current_A, double load_Nm) const {

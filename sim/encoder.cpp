@@ -36,7 +36,8 @@ Encoder::Encoder(const Params& params, double angle_rad)
 }
 
 int64_t Encoder::CountsAt(double angle_rad) const {
-  return FloorToInt64(angle_rad * (counts_per_rev() / (2.0 * std::numbers::pi)));
+  // counts_per_rad_ is this very quotient, computed once (it was a division per count change).
+  return FloorToInt64(angle_rad * counts_per_rad_);
 }
 
 int64_t Encoder::NoisyCounts(double angle_rad) {
@@ -55,7 +56,7 @@ int64_t Encoder::NoisyCounts(double angle_rad) {
 
 Encoder::Reading Encoder::UpdateCountChanged(double angle_rad) {
   const int64_t previous = count_;
-  count_ = NoisyCounts(angle_rad);
+  count_ = noise_free_ ? CountsAt(angle_rad) : NoisyCounts(angle_rad);
   count_low_ = static_cast<double>(count_);
   Reading reading;
   reading.counts = counts();

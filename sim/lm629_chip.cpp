@@ -43,74 +43,12 @@ Lm629Chip::Lm629Chip(const Params& params)
   BeginReset();  // power-up behaves like a hardware reset
 }
 
-// --- Time ---------------------------------------------------------------------------------
-
-void Lm629Chip::Advance(int64_t ns) {
-  if (ns <= 0)
-    return;
-  // ns * clock_hz stays far below 2^63 for any step a caller makes (hours at 8 MHz).
-  const int64_t scaled = sub_clock_ + ns * params_.clock_hz;
-  sub_clock_ = scaled % kNsPerSecond;
-  AdvanceClocks(scaled / kNsPerSecond);
-}
-
-void Lm629Chip::Step() { AdvanceClocks(next_sample_clock_ - clock_); }
-
-void Lm629Chip::AdvanceClocks(int64_t clocks) {
-  const int64_t target = clock_ + clocks;
-  while (next_sample_clock_ <= target) {
-    clock_ = next_sample_clock_;
-    if (resetting_ && clock_ >= reset_done_clock_)
-      resetting_ = false;
-    RunSample();
-    ++samples_;
-    next_sample_clock_ += kClocksPerSample;
-  }
-  clock_ = target;
-  if (resetting_ && clock_ >= reset_done_clock_)
-    resetting_ = false;
-}
-
-// --- Reset --------------------------------------------------------------------------------
-
-void Lm629Chip::HardwareReset() { BeginReset(); }
-
-void Lm629Chip::BeginReset() {
-  ApplyResetState();
-  resetting_ = true;
-  reset_done_clock_ = clock_ + reset_clocks_;
-  busy_until_clock_ = clock_;
-}
-
-// Datasheet p14 (RESET) and reference/lm629.md §2.5. UNCERTAIN extras (§15 item 9): the
-// error threshold becomes 7FFFh (as if LPEI 7FFFh) and ds = 0.
-void Lm629Chip::ApplyResetState() {
-  AbandonCommand();
-  io_buffer_ = 0;
-  flags_ = lm629::kStatusTrajectoryComplete;  // motor off => trajectory complete: 84h
-  interrupt_mask_ = kResetInterruptMask;
-  motor_off_ = true;
-  stop_on_error_ = false;
-  eight_bit_ = true;
-  error_threshold_ = lm629::kMaxPositionErrorThreshold;
-  breakpoint_armed_ = false;
-  breakpoint_ = 0;
-  index_armed_ = false;
-  index_position_ = 0;
-  home_offset_ = encoder_.counts;  // "defines the current position as home"
-  real_position_ = 0;
-  real_velocity_ = 0;
-  real_in_range_ = true;
-  trajectory_.Reset();
-  filter_.Reset();
-  output_ = Lm629MotorOutput{};
-}
-
 // --- Per sample ---------------------------------------------------------------------------
 
 int32_t Lm629Chip::CurrentRealPosition() const { return WrapSub(encoder_.counts, home_offset_); }
 
-void Lm629Chip::RunSample() {
+// Inline into Step() and AdvanceClocks(), its two callers: it is the chip's per-sample path.
+[[gnu::always_inline]] inline void Lm629Chip::RunSample() {
   if (resetting_)
     return;
   const int32_t real = CurrentRealPosition();
@@ -173,6 +111,77 @@ void Lm629Chip::RunSample() {
     }
   }
   output_ = PwmFromFilterOutput(u);
+}
+
+// --- Time ---------------------------------------------------------------------------------
+
+void Lm629Chip::Advance(int64_t ns) {
+  if (ns <= 0)
+    return;
+  // ns * clock_hz stays far below 2^63 for any step a caller makes (hours at 8 MHz).
+  const int64_t scaled = sub_clock_ + ns * params_.clock_hz;
+  sub_clock_ = scaled % kNsPerSecond;
+  AdvanceClocks(scaled / kNsPerSecond);
+}
+
+// AdvanceClocks(next_sample_clock_ - clock_) with its loop unrolled: exactly one boundary.
+void Lm629Chip::Step() {
+  clock_ = next_sample_clock_;
+  if (resetting_ && clock_ >= reset_done_clock_)
+    resetting_ = false;
+  RunSample();
+  ++samples_;
+  next_sample_clock_ += kClocksPerSample;
+}
+
+void Lm629Chip::AdvanceClocks(int64_t clocks) {
+  const int64_t target = clock_ + clocks;
+  while (next_sample_clock_ <= target) {
+    clock_ = next_sample_clock_;
+    if (resetting_ && clock_ >= reset_done_clock_)
+      resetting_ = false;
+    RunSample();
+    ++samples_;
+    next_sample_clock_ += kClocksPerSample;
+  }
+  clock_ = target;
+  if (resetting_ && clock_ >= reset_done_clock_)
+    resetting_ = false;
+}
+
+// --- Reset --------------------------------------------------------------------------------
+
+void Lm629Chip::HardwareReset() { BeginReset(); }
+
+void Lm629Chip::BeginReset() {
+  ApplyResetState();
+  resetting_ = true;
+  reset_done_clock_ = clock_ + reset_clocks_;
+  busy_until_clock_ = clock_;
+}
+
+// Datasheet p14 (RESET) and reference/lm629.md §2.5. UNCERTAIN extras (§15 item 9): the
+// error threshold becomes 7FFFh (as if LPEI 7FFFh) and ds = 0.
+void Lm629Chip::ApplyResetState() {
+  AbandonCommand();
+  io_buffer_ = 0;
+  flags_ = lm629::kStatusTrajectoryComplete;  // motor off => trajectory complete: 84h
+  interrupt_mask_ = kResetInterruptMask;
+  motor_off_ = true;
+  stop_on_error_ = false;
+  eight_bit_ = true;
+  error_threshold_ = lm629::kMaxPositionErrorThreshold;
+  breakpoint_armed_ = false;
+  breakpoint_ = 0;
+  index_armed_ = false;
+  index_position_ = 0;
+  home_offset_ = encoder_.counts;  // "defines the current position as home"
+  real_position_ = 0;
+  real_velocity_ = 0;
+  real_in_range_ = true;
+  trajectory_.Reset();
+  filter_.Reset();
+  output_ = Lm629MotorOutput{};
 }
 
 void Lm629Chip::TurnMotorOff() {

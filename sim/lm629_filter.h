@@ -24,6 +24,7 @@
 //    counts), clamped to 127, so u = −32768 gives magnitude 127.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 
 #include "sim/lm629_io.h"
@@ -59,8 +60,35 @@ class Lm629Filter {
   /// Signals bit 13: UDF issued, working filter not yet updated.
   bool update_pending() const { return update_pending_; }
 
-  /// One sample: returns the 16-bit output sum u. Allocation-free.
-  int16_t Step(int32_t desired_position, int32_t real_position);
+  /// One sample: returns the 16-bit output sum u. Allocation-free. Inline: it runs once per
+  /// chip sample, and the call was a third of the chip's per-sample instructions.
+  int16_t Step(int32_t desired_position, int32_t real_position) {
+    if (update_pending_) {
+      working_ = buffer_;
+      update_pending_ = false;
+      countdown_ = 0;
+    }
+    const int32_t e = Saturate16(int64_t{desired_position} - real_position);
+    error_ = static_cast<int16_t>(e);
+
+    const int64_t p = int64_t{working_.kp} * e;
+
+    accumulator_ = std::clamp(accumulator_ + e, kMin24, kMax24);
+    const int64_t il = working_.il;
+    const int64_t i = std::clamp(int64_t{working_.ki} * (accumulator_ >> 8), -il, il);
+    integral_term_ = Saturate16(i);
+
+    if (countdown_ == 0) {
+      derivative_term_ = int64_t{working_.kd} * (e - previous_error_);
+      previous_error_ = e;
+      countdown_ = working_.ds;
+    } else {
+      --countdown_;
+    }
+
+    output_ = Saturate16(p + integral_term_ + derivative_term_);
+    return output_;
+  }
 
   /// Motor off: integral accumulator, derivative history and held D term to 0.
   void ClearHistory();
@@ -76,6 +104,14 @@ class Lm629Filter {
   const Coefficients& buffered() const { return buffer_; }
 
  private:
+  static constexpr int64_t kMax16 = 0x7FFF;
+  static constexpr int64_t kMin16 = -0x8000;
+  static constexpr int32_t kMax24 = 0x7FFFFF;  // 24-bit accumulator (datasheet p12)
+  static constexpr int32_t kMin24 = -0x800000;
+  static int16_t Saturate16(int64_t v) {
+    return static_cast<int16_t>(std::clamp(v, kMin16, kMax16));
+  }
+
   Coefficients buffer_;
   Coefficients working_;
   bool update_pending_ = false;

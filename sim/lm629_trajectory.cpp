@@ -103,32 +103,6 @@ Lm629Trajectory::StartResult Lm629Trajectory::Start() {
   return StartResult::kStarted;
 }
 
-void Lm629Trajectory::Step() {
-  switch (phase_) {
-    case Phase::kOnTarget:
-      break;
-    case Phase::kPosition:
-      StepPosition();
-      break;
-    case Phase::kVelocity:
-      StepVelocity();
-      break;
-    case Phase::kSmoothStop:
-      StepSmoothStop();
-      break;
-    case Phase::kAbruptStop:
-      FinishAt(position_fp_);
-      break;
-  }
-}
-
-void Lm629Trajectory::FinishAt(int64_t position_fp) {
-  position_fp_ = position_fp;
-  target_fp_ = position_fp;
-  velocity_fp_ = 0;
-  phase_ = Phase::kOnTarget;
-}
-
 void Lm629Trajectory::StepPosition() {
   const int64_t a = acceleration_;
   const int64_t vmax = velocity_;
@@ -173,14 +147,6 @@ void Lm629Trajectory::StepPosition() {
   }
   velocity_fp_ = w_next * dir;
   position_fp_ += velocity_fp_;
-}
-
-void Lm629Trajectory::StepVelocity() {
-  const int64_t a = acceleration_;
-  const int64_t goal = forward_ ? int64_t{velocity_} : -int64_t{velocity_};
-  velocity_fp_ += std::clamp(goal - velocity_fp_, -a, a);
-  position_fp_ += velocity_fp_;
-  target_fp_ = position_fp_;
 }
 
 void Lm629Trajectory::StepSmoothStop() {

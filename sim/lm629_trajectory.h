@@ -28,6 +28,7 @@
 //    completes (the real chip would hang the same way; the host must not do this).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 
 namespace tvs::sim {
@@ -63,8 +64,27 @@ class Lm629Trajectory {
   StartResult Start();
 
   // --- Per sample -----------------------------------------------------------------------
-  /// Advances the profile by one sample period. Allocation-free, O(1).
-  void Step();
+  /// Advances the profile by one sample period. Allocation-free, O(1). The dispatch and the
+  /// velocity-mode step are inline (they run every chip sample); the position-mode step is
+  /// not (it is long, and its division dwarfs a call).
+  void Step() {
+    switch (phase_) {
+      case Phase::kOnTarget:
+        break;
+      case Phase::kPosition:
+        StepPosition();
+        break;
+      case Phase::kVelocity:
+        StepVelocity();
+        break;
+      case Phase::kSmoothStop:
+        StepSmoothStop();
+        break;
+      case Phase::kAbruptStop:
+        FinishAt(position_fp_);
+        break;
+    }
+  }
 
   /// Motor is off (LPES trip, LTRJ bit 8, reset): the desired position follows the real
   /// position so that turning the motor on again (STT) does not jump; the generator is
@@ -111,9 +131,20 @@ class Lm629Trajectory {
   }
 
   void StepPosition();
-  void StepVelocity();
+  void StepVelocity() {
+    const int64_t a = acceleration_;
+    const int64_t goal = forward_ ? int64_t{velocity_} : -int64_t{velocity_};
+    velocity_fp_ += std::clamp(goal - velocity_fp_, -a, a);
+    position_fp_ += velocity_fp_;
+    target_fp_ = position_fp_;
+  }
   void StepSmoothStop();
-  void FinishAt(int64_t position_fp);
+  void FinishAt(int64_t position_fp) {
+    position_fp_ = position_fp;
+    target_fp_ = position_fp;
+    velocity_fp_ = 0;
+    phase_ = Phase::kOnTarget;
+  }
 
   // Input buffers (LTRJ).
   uint16_t buffer_control_ = 0;

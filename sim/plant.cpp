@@ -1,5 +1,6 @@
 #include "sim/plant.h"
 
+#include <array>
 #include <cmath>
 
 namespace tvs::sim {
@@ -20,6 +21,42 @@ Plant::Plant(const PlantParams& params)
 }
 
 void Plant::Discretise(double dt_s) {
+  // Per thread, the discretisations of the last few parameter sets (every input of
+  // ComputeDiscretisation() is in the key): `lm629-sim experiment` builds a fresh axis per
+  // move with one of five friction draws (b is in the motor's matrix), and its ≈ 40 matrix
+  // exponentials per plant were 41 % of the experiment's instructions. The values are those
+  // the computation gives, so the results are bit-identical with or without a hit.
+  struct Entry {
+    DcMotor::Params motor;
+    double rb = 0.0;
+    int substeps = 0;
+    double dt_s = 0.0;  // 0 = empty slot
+    DcMotor::Zoh sub_0, sub_rb, whole_rb;
+    std::vector<SlipSegment> slip_segments;
+  };
+  static constexpr int kEntries = 8;
+  thread_local std::array<Entry, kEntries> cache;
+  thread_local int next = 0;
+  const DcMotor::Params& motor = motor_.params();
+  const double rb = params_.bridge.drop_slope_Ohm;
+  const int substeps = params_.substeps_per_sample;
+  for (const Entry& e : cache) {
+    if (e.dt_s == dt_s && e.rb == rb && e.substeps == substeps && e.motor == motor) {
+      sub_0_ = e.sub_0;
+      sub_rb_ = e.sub_rb;
+      whole_rb_ = e.whole_rb;
+      slip_segments_ = e.slip_segments;
+      zoh_dt_s_ = dt_s;
+      return;
+    }
+  }
+  ComputeDiscretisation(dt_s);
+  Entry& e = cache[static_cast<size_t>(next)];
+  next = (next + 1) % kEntries;
+  e = Entry{motor, rb, substeps, dt_s, sub_0_, sub_rb_, whole_rb_, slip_segments_};
+}
+
+void Plant::ComputeDiscretisation(double dt_s) {
   // Copied, not referenced: the motor's cache is small and a later lookup may reuse a slot.
   const double rb = params_.bridge.drop_slope_Ohm;
   const double h = dt_s / params_.substeps_per_sample;
@@ -123,7 +160,9 @@ int Plant::TrySlipSegment(const SlipSegment& seg, const PwmInput& pwm) {
   return 0;
 }
 
-bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
+// Inline into Step(): it is the per-sample fast path. It computes the candidate end state
+// aside and commits it only if valid, so a rejected attempt has nothing to restore.
+[[gnu::always_inline]] inline bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
   if (!params_.whole_sample_fast_path || pwm.motor_off) {
     return false;
   }
@@ -140,7 +179,6 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
   }
   const double kt = params_.motor.torque_constant_Nm_per_A;
   const HBridge::Output bridge = bridge_.Drive(pwm, i0, 0.0);
-  const Eigen::Vector3d before = x;
   if (w0 == 0.0) {
     // Held by stiction: the current moves monotonically (one exponential) from i0 towards
     // source/(R + Rb), so the sub-stepped model sticks in every sub-step exactly when both end
@@ -149,25 +187,27 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
     if (!start.stuck) {
       return false;
     }
-    motor_.StepLockedWith(WholeZoh(dt_s, bridge.series_Ohm), bridge.source_V);
-    if (!friction_.Evaluate(0.0, kt * x(0) - load_Nm_).stuck || (!zero_duty && s * x(0) < 0.0)) {
-      x = before;
+    const double i1 = motor_.LockedCurrentWith(WholeZoh(dt_s, bridge.series_Ohm), bridge.source_V);
+    if (!friction_.Evaluate(0.0, kt * i1 - load_Nm_).stuck || (!zero_duty && s * i1 < 0.0)) {
       return false;
     }
+    x(0) = i1;
+    x(1) = 0.0;  // as StepLockedWith (w0 may be −0.0)
     stuck_ = true;
   } else {
     if (std::abs(w0) < fast_min_speed_rad_per_s_) {
       return false;
     }
     const double coulomb_Nm = w0 > 0.0 ? params_.friction.coulomb_Nm : -params_.friction.coulomb_Nm;
-    motor_.StepWith(WholeZoh(dt_s, bridge.series_Ohm), bridge.source_V, coulomb_Nm + load_Nm_);
+    const Eigen::Vector3d next =
+        motor_.NextWith(WholeZoh(dt_s, bridge.series_Ohm), bridge.source_V, coulomb_Nm + load_Nm_);
     // The linear step is valid if current and speed kept their signs and the speed stayed
     // clear of the Stribeck region; checked at the end point, otherwise redo sub-stepped.
-    if ((!zero_duty && s * x(0) < 0.0) || x(1) * w0 <= 0.0 ||
-        std::abs(x(1)) < fast_min_speed_rad_per_s_) {
-      x = before;
+    if ((!zero_duty && s * next(0) < 0.0) || next(1) * w0 <= 0.0 ||
+        std::abs(next(1)) < fast_min_speed_rad_per_s_) {
       return false;
     }
+    x = next;
     stuck_ = false;
   }
   voltage_V_ = bridge.TerminalVoltage(x(0));
@@ -177,16 +217,19 @@ bool Plant::TryWholeSample(double dt_s, const PwmInput& pwm) {
 
 PlantOutput Plant::Step(double dt_s, const PwmInput& pwm) {
   GW_CHECK(dt_s > 0.0);
-  if (dt_s != zoh_dt_s_) {
+  if (dt_s != zoh_dt_s_) [[unlikely]] {
     Discretise(dt_s);
   }
-  PlantOutput out;
-  if (TryWholeSample(dt_s, pwm)) {
+  if (TryWholeSample(dt_s, pwm)) [[likely]] {
     const Encoder::Reading reading = encoder_.Update(angle_rad());
-    out.encoder_counts = reading.counts;
-    out.index_counts = reading.index_counts;
-    return out;
+    return PlantOutput{reading.counts, reading.index_counts};
   }
+  return StepSubstepped(pwm);
+}
+
+// Out of line so the fast path above keeps its registers (no spills for this loop).
+[[gnu::noinline]] PlantOutput Plant::StepSubstepped(const PwmInput& pwm) {
+  PlantOutput out;
   const int n = params_.substeps_per_sample;
   const bool slip = slip_path_ && params_.whole_sample_fast_path && !pwm.motor_off;
   const bool split = slip && n <= kMaxSplitSubsteps;

@@ -90,6 +90,8 @@ class Plant {
 
  private:
   bool TryWholeSample(double dt_s, const PwmInput& pwm);
+  // The rest of Step() when the whole-sample fast path does not apply.
+  PlantOutput StepSubstepped(const PwmInput& pwm);
   // A slip segment of m sub-steps (series Rb): its ZOH, the load column of its ramp matrix
   // R(m·h), and per inner sub-step instant t_j = j·h (j = 1..m−1) the ω row, one vector per
   // column: ω(t_j) = phi_i·i0 + phi_w·ω0 + gamma_v·v + gamma_t·T0 + ramp_t·(T1 − T0)
@@ -115,7 +117,9 @@ class Plant {
   }
   // Fetches the discretisations a sample of dt_s needs (sub-step with series Rb and 0, whole
   // sample with Rb) once, so the sub-step loop looks nothing up.
+  // Served from a per-thread cache of recent parameter sets, else ComputeDiscretisation().
   void Discretise(double dt_s);
+  void ComputeDiscretisation(double dt_s);
   const DcMotor::Zoh& WholeZoh(double dt_s, double series_Ohm) {
     // The whole-sample path always has the bridge's Rb in series; anything else (a zero
     // drop_slope_Ohm is the only way) goes through the motor's cache.

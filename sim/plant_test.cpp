@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <thread>
 #include <vector>
 
 #include "sim/plant_reference.h"
@@ -273,6 +274,46 @@ TEST(Plant, OptimisedPath_SlipPathOff_BitIdenticalToReferenceImplementation) {
       ASSERT_EQ(plant.stuck(), reference.stuck()) << k;
     }
     EXPECT_EQ(plant.whole_sample_steps(), reference.whole_sample_steps());
+  }
+}
+
+// Angle, speed and current after every sample of `pwm` on a fresh plant.
+std::vector<double> StateTrace(const PlantParams& p, const std::vector<PwmInput>& pwm) {
+  Plant plant(p);
+  std::vector<double> trace;
+  for (const PwmInput& in : pwm) {
+    plant.Step(kSample_s, in);
+    trace.insert(trace.end(), {plant.angle_rad(), plant.speed_rad_per_s(), plant.current_A()});
+  }
+  return trace;
+}
+
+std::vector<double> StateTraceInFreshThread(const PlantParams& p,
+                                            const std::vector<PwmInput>& pwm) {
+  std::vector<double> trace;
+  std::thread thread([&] { trace = StateTrace(p, pwm); });  // empty discretisation cache
+  thread.join();
+  return trace;
+}
+
+TEST(Plant, DiscretisationCache_HitsBitIdenticalToComputed_KeyedByEveryInput) {
+  // Plants share their discretisations per thread (Plant::Discretise). A plant served from
+  // the cache must step exactly as one that computed its own (a fresh thread's cache is
+  // empty), and a plant differing in any input of the discretisation must not be served
+  // another's: each variant runs after the default is cached in this thread.
+  const std::vector<PwmInput> pwm = HuntingPwm(1500);
+  PlantParams viscous;
+  viscous.motor.viscous_Nm_s_per_rad *= 1.2;  // as the experiment's friction spread does
+  PlantParams drop;
+  drop.bridge.drop_slope_Ohm = 0.9;
+  PlantParams substeps;
+  substeps.substeps_per_sample = 4;
+  const std::vector<double> cached_default = StateTrace(PlantParams{}, pwm);
+  for (const PlantParams& p : {PlantParams{}, viscous, drop, substeps}) {
+    EXPECT_EQ(StateTrace(PlantParams{}, pwm), cached_default);  // the default stays cached
+    const std::vector<double> here = StateTrace(p, pwm);
+    EXPECT_EQ(here, StateTraceInFreshThread(p, pwm));
+    EXPECT_EQ(here == cached_default, p == PlantParams{});
   }
 }
 

@@ -9,10 +9,12 @@
 
 #include <cstdint>
 #include <random>
+#include <vector>
 
 #include "lm629/driver.h"
 #include "lm629/units.h"
 #include "sim/axis.h"
+#include "sim/experiment.h"
 #include "sim/lm629_chip.h"
 #include "sim/plant.h"
 
@@ -140,6 +142,46 @@ void BM_Chip_IntegratorLoop(benchmark::State& state) {
   SetCounters(state);
 }
 BENCHMARK(BM_Chip_IntegratorLoop);
+
+// The paper's experiment as `lm629-sim experiment` runs it by default, one series per
+// argument: /0 the P step series, /1 the trajectory series at the paper's 26 rev/s², /2 at the
+// consistent 3900 rev/s² (5 runs × 5 moves each; a fresh axis, driver reset and filter load per
+// move, all included). One iteration is one whole series; realtime_factor is its simulated
+// time per CPU second, the simulated time being the moves' records (STT byte to the end of the
+// settle window, the trace length), measured once before the timed loop.
+void BM_Experiment(benchmark::State& state) {
+  tvs::sim::ExperimentConfig config;
+  tvs::sim::MoveMode mode = tvs::sim::MoveMode::kTrajectory;
+  if (state.range(0) == 0) {
+    mode = tvs::sim::MoveMode::kStep;
+  } else {
+    config.acceleration_rev_per_s2 = state.range(0) == 1
+                                         ? tvs::sim::kPaperAccelerationRevPerS2
+                                         : tvs::sim::kConsistentAccelerationRevPerS2;
+  }
+  config.record_traces = true;
+  const auto traced = tvs::sim::RunSeries(config, mode);
+  if (!traced.has_value()) {
+    state.SkipWithError("experiment series failed");
+    return;
+  }
+  double samples_per_series = 0.0;
+  for (const tvs::sim::MoveResult& r : *traced) {
+    samples_per_series += static_cast<double>(r.trace.size());
+  }
+  config.record_traces = false;  // as lm629-sim experiment without --csv/--plot
+  for (auto _ : state) {
+    auto results = tvs::sim::RunSeries(config, mode);
+    benchmark::DoNotOptimize(results);
+  }
+  const double samples = samples_per_series * static_cast<double>(state.iterations());
+  state.counters["realtime_factor"] =
+      benchmark::Counter(samples * kSample_s, benchmark::Counter::kIsRate);
+  state.counters["ns_per_sample"] =
+      benchmark::Counter(samples * 1e-9, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["simulated_s"] = samples_per_series * kSample_s;
+}
+BENCHMARK(BM_Experiment)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
