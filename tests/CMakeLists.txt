@@ -35,6 +35,8 @@ foreach(_gw_e2e pdo_sync paper_moves faults serial_faults)
     GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   add_dependencies(gatewayd_${_gw_e2e}_vcan_test tvs-gatewayd lm629-sim)
 endforeach()
+# pdo_sync: its 1 kHz SYNC producer thread and bus reader are gateway/ SocketCanBus sockets.
+target_link_libraries(gatewayd_pdo_sync_vcan_test PRIVATE gw_sys)
 
 # tvs-gatewayd --backend serial: over a pty to lm629-sim (2 chips -> nodes 1 and 2) on vcan.
 gw_add_gtest(gatewayd_serial_vcan_test

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 #include <string>
 #include <thread>
@@ -164,6 +165,34 @@ class DriveFixture : public ::testing::Test {
   void StartOperational() {
     ASSERT_EQ(testsupport::Cansend(kIface, "000#0101"), 0);
     ASSERT_EQ(WaitForAll({"181#4002"}, 20s), "") << "no switch on disabled after NMT start";
+  }
+  /// SIGTERM, a clean exit (asserted), and the rest of the daemon's output read into log_;
+  /// returns its "stopped: frames_in=… kernel_dropped=…" line (the exit counters), "" if it
+  /// printed none. The daemon is gone afterwards (TearDown has nothing left to stop).
+  std::string StopDaemon() {
+    std::string stopped;
+    if (!gw_)
+      return stopped;
+    gw_->Signal(SIGTERM);
+    EXPECT_EQ(gw_->Wait(20s), 0) << "daemon did not exit cleanly on SIGTERM";
+    while (auto line = gw_->ReadLine(100ms)) {
+      if (line->find("stopped: ") != std::string::npos)
+        stopped = *line;
+      if (log_.size() < 20000)
+        log_ += *line + "\n";
+      else
+        ++log_lines_dropped_;
+    }
+    gw_.reset();
+    return stopped;
+  }
+  /// The number after " name=" in a "stopped: a=1 b=2" line; -1 if it is not there.
+  static long long ExitCounter(const std::string& line, const std::string& name) {
+    const std::string key = " " + name + "=";
+    const size_t at = line.find(key);
+    if (at == std::string::npos)
+      return -1;
+    return std::strtoll(line.c_str() + at + key.size(), nullptr, 10);
   }
   /// Polling interval only (never used as a wait for an event: those wait on frames).
   static void RunSleep(std::chrono::milliseconds d) { std::this_thread::sleep_for(d); }
