@@ -21,7 +21,10 @@ using Clock = std::chrono::steady_clock;
 
 constexpr auto kReopenInterval = std::chrono::seconds(1);
 constexpr int kMaxFramesPerWakeup = 256;  // then timers get their turn
-constexpr int kRcvBufBytes = 1 << 20;     // capped by net.core.rmem_max
+// 4 MiB: the kernel charges ≈ 768 B per CAN frame, so ≈ 5,400 frames, 0.7 s of a saturated
+// 1 Mbit/s bus, before a stalled daemon loses one (SO_RCVBUFFORCE where allowed, else capped
+// by net.core.rmem_max).
+constexpr int kRcvBufBytes = 4 << 20;
 
 const char* StateName(protocol::canopen::NmtState s) {
   switch (s) {
@@ -251,7 +254,7 @@ void Daemon::OnSignal(int signo) {
   const auto now = Clock::now();
   if (shutdown_deadline_) {
     Log(LogLevel::kNotice, "signal {} again: exiting without waiting for the drives", signo);
-    loop_->Stop();
+    Exit();
     return;
   }
   Log(LogLevel::kNotice,
@@ -267,8 +270,13 @@ void Daemon::OnSignal(int signo) {
   ArmDeadline();
 }
 
+void Daemon::Exit() {
+  exiting_ = true;
+  loop_->Stop();
+}
+
 void Daemon::CheckShutdown(EventLoop::TimePoint now) {
-  if (!shutdown_deadline_ || loop_ == nullptr)
+  if (!shutdown_deadline_ || loop_ == nullptr || exiting_)
     return;
   std::string done, pending;
   for (auto& a : axes_) {
@@ -281,14 +289,14 @@ void Daemon::CheckShutdown(EventLoop::TimePoint now) {
     Log(LogLevel::kNotice,
         "shutdown complete: motor off confirmed on {}",
         done.empty() ? std::string("no axis (no motion backend)") : done);
-    loop_->Stop();
+    Exit();
   } else if (now >= *shutdown_deadline_) {
     Log(LogLevel::kWarning,
         "shutdown timed out after {} ms: motor off not confirmed on {}{}",
         kShutdownTimeout.count(),
         pending,
         done.empty() ? "" : " (confirmed on " + done + ")");
-    loop_->Stop();
+    Exit();
   }
 }
 
@@ -405,7 +413,8 @@ void Daemon::OnCanEvents(uint32_t events) {
     }
     UpdateTxInterest();
   }
-  for (int i = 0; i < kMaxFramesPerWakeup && bus_; ++i) {
+  // Once exiting, frames still queued stay unread: the drives are off and the loop ends.
+  for (int i = 0; i < kMaxFramesPerWakeup && bus_ && !exiting_; ++i) {
     auto ev = bus_->Receive();
     if (!ev) {
       BusFailed(ev.error());

@@ -83,6 +83,8 @@ class Daemon {
   void LogLinkChanges();
   void OnSignal(int signo);
   void CheckShutdown(EventLoop::TimePoint now);
+  /// Ends the loop after this wake-up; everything after it (frames, shutdown checks) is skipped.
+  void Exit();
   void Send(const protocol::CanFrame& frame);
   void OnCanEvents(uint32_t events);
   void OnDeadline();
@@ -105,6 +107,7 @@ class Daemon {
   uint32_t logged_connections_ = 0;
   uint32_t logged_device_resets_ = 0;
   std::optional<EventLoop::TimePoint> shutdown_deadline_;
+  bool exiting_ = false;  // Exit() called: the shutdown line is logged once
   std::vector<CanFilter> filters_;
   bool tx_interest_ = false;
   std::optional<EventLoop::TimePoint> reopen_at_;

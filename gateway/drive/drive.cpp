@@ -858,8 +858,10 @@ void Drive::ApplyTransition(const Transition& t) {
     case 11: {
       const int16_t qs = Get<int16_t>(0x605A);
       // What the chip runs now in profile velocity mode (before ResetModeState forgets it).
-      const std::optional<double> running_rpm =
-          mode_ == kModeProfileVelocity && velocity_running_ ? running_velocity_rpm_ : std::nullopt;
+      // (A plain double and flag: GCC 12 -O2 warns maybe-uninitialized on a copied optional.)
+      const bool pvm_running =
+          mode_ == kModeProfileVelocity && velocity_running_ && running_velocity_rpm_.has_value();
+      const double running_rpm = pvm_running ? *running_velocity_rpm_ : 0.0;
       ResetModeState();
       if (t.count == 2) {  // option 0: coast (11 + 12)
         stop_.reset();
@@ -870,10 +872,10 @@ void Drive::ApplyTransition(const Transition& t) {
       // chip takes a new acceleration only in velocity mode (an acceleration change during a
       // position-mode move is a command error), so PVM ramps down at 0x6085 and everything
       // else stops abruptly (maximum deceleration). 3/4/7/8 (current/voltage limit): abrupt.
-      const bool ramp_6085 = (qs == 2 || qs == 6) && running_rpm.has_value();
+      const bool ramp_6085 = (qs == 2 || qs == 6) && pvm_running;
       std::optional<lm629::BusBatch> preload;
       if (ramp_6085)
-        preload = QuickStopAccelerationBatch(*running_rpm);
+        preload = QuickStopAccelerationBatch(running_rpm);
       StartStop(StopPurpose::kQuickStop,
                 /*abrupt=*/!preload.has_value() && qs != 1 && qs != 5,
                 !PowerStateMachine::QuickStopStays(qs),

@@ -175,14 +175,19 @@ class DriveFixture : public ::testing::Test {
       return stopped;
     gw_->Signal(SIGTERM);
     EXPECT_EQ(gw_->Wait(20s), 0) << "daemon did not exit cleanly on SIGTERM";
+    int shutdown_lines = 0;
     while (auto line = gw_->ReadLine(100ms)) {
       if (line->find("stopped: ") != std::string::npos)
         stopped = *line;
+      if (line->find("shutdown complete") != std::string::npos)
+        ++shutdown_lines;
       if (log_.size() < 20000)
         log_ += *line + "\n";
       else
         ++log_lines_dropped_;
     }
+    // Once, however many frames were still queued (it was logged per frame once).
+    EXPECT_LE(shutdown_lines, 1) << "the shutdown line repeats";
     gw_.reset();
     return stopped;
   }
