@@ -21,9 +21,9 @@ using Clock = std::chrono::steady_clock;
 
 constexpr auto kReopenInterval = std::chrono::seconds(1);
 constexpr int kMaxFramesPerWakeup = 256;  // then timers get their turn
-// 4 MiB: the kernel charges ≈ 768 B per CAN frame, so ≈ 5,400 frames, 0.7 s of a saturated
-// 1 Mbit/s bus, before a stalled daemon loses one (SO_RCVBUFFORCE where allowed, else capped
-// by net.core.rmem_max).
+// 4 MiB: the kernel doubles it and charges ≈ 768 B per CAN frame, so ≈ 10,900 frames, 1.3 s of
+// a saturated 1 Mbit/s bus, before a stalled daemon loses one (SO_RCVBUFFORCE where allowed, else
+// capped by net.core.rmem_max).
 constexpr int kRcvBufBytes = 4 << 20;
 
 const char* StateName(protocol::canopen::NmtState s) {

@@ -41,10 +41,11 @@ using protocol::CanFrame;
 constexpr uint8_t kCounterOverflow = 240;  // 0x1019: SYNC counter 1..240
 constexpr int64_t kPeriodNs = 1'000'000;   // 1 kHz
 // SYNCs of the whole run (2.5 s; the move takes ~250 of them). Bounded by the daemon's
-// receive queue, so that the run cannot overflow it whatever the daemon's pace: its 1 MiB
-// SO_RCVBUFFORCE is charged as 2 MiB and holds 2,731 CAN frames (measured in the guest: ~768 B
-// each), and a Debug tvs-gatewayd answers only 340-1000 SYNC/s in the TCG guest under host load
-// (Release: 1 kHz), so the backlog can approach the whole run.
+// receive queue, so that the run cannot overflow it whatever the daemon's pace: its 4 MiB
+// SO_RCVBUFFORCE is charged as 8 MiB and holds ~10,900 CAN frames (measured in the guest: ~768 B
+// each; 2,731 with the 1 MiB it had when this bound was chosen), and a Debug tvs-gatewayd answers
+// only 340-1000 SYNC/s in the TCG guest under host load (Release: 1 kHz), so the backlog can
+// approach the whole run.
 constexpr int kRunSyncs = 2500;
 // Lowest SYNC rate accepted: the least-squares slope of the SYNCs' kernel receive timestamps
 // against their index (the average rate over the run, insensitive to where a guest stall
