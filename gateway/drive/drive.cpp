@@ -361,12 +361,14 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
       case AxisEventKind::kChipReset:
         chip_initialized_ = false;
         loaded_acceleration_word_.reset();
+        ForgetSetPointTrajectory();
         ResetModeState();
         RaiseFault(kFaultChipReset, protocol::canopen::kErrGeneric);
         StartInit();
         break;
       case AxisEventKind::kLinkLost:
         link_up_ = false;
+        ForgetSetPointTrajectory();  // the device may reset the chips before it is back
         if (chip_initialized_)
           RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
         break;
@@ -562,6 +564,7 @@ lm629::FilterParams Drive::Filter() const {
 
 void Drive::StartInit() {
   init_in_flight_ = true;
+  ForgetSetPointTrajectory();  // the reset clears the trajectory registers
   auto ok = std::make_shared<bool>(true);
   Submit(lm629::MakeResetBatch(), [ok](Result<lm629::BusReply, lm629::Lm629Error> r) {
     *ok = *ok && r.has_value() && lm629::CheckResetReply(r->bytes()).has_value();
@@ -693,7 +696,13 @@ std::optional<lm629::BusBatch> Drive::QuickStopAccelerationBatch(double running_
   if (!b.has_value())
     return std::nullopt;
   loaded_acceleration_word_ = p.acceleration;
+  ForgetSetPointTrajectory();
   return *b;
+}
+
+void Drive::ForgetSetPointTrajectory() {
+  setpoint_acceleration_word_.reset();
+  setpoint_velocity_word_.reset();
 }
 
 void Drive::StartStop(StopPurpose purpose,
@@ -1029,9 +1038,10 @@ void Drive::RunSetPoint(const SetPoint& sp) {
   const bool moving = active_.has_value() && !target_reached_;
   // Datasheet p20: A must not exceed V; a slow move gets a gentler ramp (docs/cia402.md).
   const uint32_t acc_word = std::min(*acc, *vel);
-  if (!moving || loaded_acceleration_word_ == acc_word)
+  if (setpoint_acceleration_word_ != acc_word && (!moving || loaded_acceleration_word_ == acc_word))
     p.acceleration = acc_word;
-  p.velocity = *vel;
+  if (setpoint_velocity_word_ != *vel)
+    p.velocity = *vel;
   p.position = sp.target_counts;
   auto start = lm629::MakeLoadAndStartBatch(p);
   if (!start.has_value()) {
@@ -1045,12 +1055,14 @@ void Drive::RunSetPoint(const SetPoint& sp) {
   in_window_since_.reset();
   last_target_user_ = sp.target_user;
   const std::optional<uint32_t> acc_loaded = p.acceleration;
-  Submit(b, [this, sp, acc_loaded](Result<lm629::BusReply, lm629::Lm629Error> r) {
+  const uint32_t vel_word = *vel;
+  Submit(b, [this, sp, acc_loaded, vel_word](Result<lm629::BusReply, lm629::Lm629Error> r) {
     if (!set_point_in_flight_)
       return;  // superseded (halt, quick stop, fault, mode change)
     set_point_in_flight_ = false;
     const auto ok = CheckStart(r);
     if (!ok.has_value()) {
+      ForgetSetPointTrajectory();  // whether the chip took the LTRJ is unknown
       if (ok.error() == lm629::Lm629Error::kCommandError)
         RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
       else
@@ -1059,6 +1071,8 @@ void Drive::RunSetPoint(const SetPoint& sp) {
     }
     if (acc_loaded)
       loaded_acceleration_word_ = acc_loaded;
+    setpoint_acceleration_word_ = loaded_acceleration_word_;
+    setpoint_velocity_word_ = vel_word;
     // The chip accepted the set-point: acknowledge (bit 12), track it for bit 10.
     set_point_ack_ = true;
     active_ = sp;
@@ -1096,6 +1110,7 @@ void Drive::StartVelocity() {
   b.Append(*start);
   running_velocity_rpm_ = static_cast<double>(rpm);
   velocity_running_ = rpm != 0;
+  ForgetSetPointTrajectory();
   velocity_in_window_ = false;
   velocity_window_since_.reset();
   const uint32_t word = p.acceleration.value_or(loaded_acceleration_word_.value_or(0));
@@ -1168,6 +1183,7 @@ void Drive::StartIndexHoming(bool positive) {
   }
   b.Append(*start);
   loaded_acceleration_word_ = p.acceleration;
+  ForgetSetPointTrajectory();
   Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
     if (homing_ != Homing::kInProgress)
       return;

@@ -185,6 +185,8 @@ class Drive {
   void FinishStop();
   void ModeSpecific(uint16_t cw, uint16_t previous_cw);
   void StartSetPoint(uint16_t cw);
+  /// The chip's trajectory registers are no longer known to hold the last set-point's A and V.
+  void ForgetSetPointTrajectory();
   void RunSetPoint(const SetPoint& sp);
   void ResetModeState();
   bool Moving() const;
@@ -221,6 +223,12 @@ class Drive {
   bool init_in_flight_ = false;
   TimePoint init_retry_at_{};
   std::optional<uint32_t> loaded_acceleration_word_;
+  // The A and V words the chip holds from the last position set-point it accepted; nullopt
+  // once anything else loaded a trajectory, a start failed, the link was lost or the chip was
+  // (re)initialised. A set-point loads only what differs (LTRJ: a parameter not loaded keeps
+  // its value), which takes 4 data words (≈ 0.2 ms at 1 Mbaud) off the usual set-point.
+  std::optional<uint32_t> setpoint_acceleration_word_;
+  std::optional<uint32_t> setpoint_velocity_word_;
   uint32_t flags_epoch_sequence_ = 0;  // ignore latched status flags up to this snapshot
   bool clearing_flags_ = false;
 

@@ -24,6 +24,53 @@ using std::chrono::milliseconds;
 
 constexpr TimePoint kT0{};
 
+// Passes everything to the simulated axis and keeps a copy of every batch the drive submits.
+class RecordingBackend final : public AxisBackend {
+ public:
+  explicit RecordingBackend(AxisBackend& inner) : inner_(inner) {
+    inner_.set_event_handler([this](AxisEventKind kind, TimePoint at) { Emit(kind, at); });
+  }
+  const std::vector<lm629::BusBatch>& batches() const { return batches_; }
+  void clear() { batches_.clear(); }
+
+ private:
+  void DoSubmit(const lm629::BusBatch& batch, Completion done) override {
+    batches_.push_back(batch);
+    inner_.Submit(batch, std::move(done));
+  }
+  std::optional<AxisTelemetry> DoTelemetry() const override { return inner_.telemetry(); }
+  size_t DoPending() const override { return inner_.pending(); }
+  AxisLinkStats DoLinkStats() const override { return inner_.link_stats(); }
+
+  AxisBackend& inner_;
+  std::vector<lm629::BusBatch> batches_;
+};
+
+// The LTRJ of a batch: its control word and the number of data words that follow it (up to the
+// next command byte). nullopt if the batch has no LTRJ.
+struct Ltrj {
+  uint16_t control = 0;
+  int data_words = 0;
+};
+std::optional<Ltrj> FindLtrj(const lm629::BusBatch& batch) {
+  const auto ops = batch.ops();
+  for (size_t i = 0; i < ops.size(); ++i) {
+    if (ops[i].kind != lm629::BusOpKind::kWriteCommand ||
+        ops[i].byte != static_cast<uint8_t>(lm629::Lm629Command::kLoadTrajectory))
+      continue;
+    std::vector<uint8_t> data;
+    for (size_t j = i + 1; j < ops.size() && ops[j].kind != lm629::BusOpKind::kWriteCommand; ++j) {
+      if (ops[j].kind == lm629::BusOpKind::kWriteData)
+        data.push_back(ops[j].byte);
+    }
+    if (data.size() < 2)
+      return std::nullopt;
+    return Ltrj{static_cast<uint16_t>(data[0] << 8 | data[1]),
+                static_cast<int>(data.size() / 2) - 1};
+  }
+  return std::nullopt;
+}
+
 // One node (id 1) + drive + simulated axis, on a fake clock advanced in 1 ms steps.
 class Rig {
  public:
@@ -59,7 +106,7 @@ class Rig {
     node_ = std::move(node).value();
     if (stored != nullptr)
       GW_CHECK(node_->LoadStoredParameters(*stored).has_value());
-    auto drive = Drive::Create(config, axis_);
+    auto drive = Drive::Create(config, recorder_);
     GW_CHECK(drive.has_value());
     drive_ = std::move(drive).value();
     node_->Start(now_);
@@ -166,6 +213,7 @@ class Rig {
   }
 
   SimAxisBackend& axis() { return axis_; }
+  RecordingBackend& recorder() { return recorder_; }
   const std::vector<uint8_t>& stored_blob() const { return stored_blob_; }
   Drive& drive() { return *drive_; }
   Node& node() { return *node_; }
@@ -194,6 +242,7 @@ class Rig {
   }
 
   SimAxisBackend axis_;
+  RecordingBackend recorder_{axis_};
   std::vector<uint8_t> stored_blob_;
   TimePoint now_ = kT0;
   std::vector<CanFrame> sent_;
@@ -247,6 +296,60 @@ TEST(Drive, EposSequence_ProfilePosition_MovesToTargetAckThenReached) {
   EXPECT_THAT(seen, ::testing::ElementsAre(0x0237, 0x1237, 0x0637));
   EXPECT_NEAR(rig.Position(), 4096, 4);
   EXPECT_NEAR(rig.axis().axis().chip().real_position(), 4096, 4);
+}
+
+// LTRJ control word bits (datasheet p19): 5 load acceleration, 3 load velocity, 1 load position.
+constexpr uint16_t kLoadA = 1 << 5, kLoadV = 1 << 3, kLoadP = 1 << 1;
+
+TEST(Drive, SetPoints_LoadAccelerationAndVelocityOnlyWhenChanged) {
+  Rig rig;
+  rig.Enable();
+  auto next_ltrj = [&] {
+    std::optional<Ltrj> found;
+    for (const lm629::BusBatch& b : rig.recorder().batches()) {
+      if (auto l = FindLtrj(b))
+        found = l;
+    }
+    rig.recorder().clear();
+    return found;
+  };
+  auto move_to = [&](int32_t target) {
+    EXPECT_EQ(rig.Write(0x607A, 0, static_cast<uint32_t>(target), 4), 0u);
+    rig.recorder().clear();
+    rig.Controlword(0x3F);
+    rig.Controlword(0x2F);
+    EXPECT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+    EXPECT_NEAR(rig.Position(), target, 4);
+    return next_ltrj();
+  };
+  // First set-point after enable: A, V and P (4 + 2 data words after the control word).
+  auto l = move_to(2000);
+  ASSERT_TRUE(l.has_value());
+  EXPECT_EQ(l->control, kLoadA | kLoadV | kLoadP);
+  EXPECT_EQ(l->data_words, 6);
+  // Same 0x6081/0x6083: only P.
+  l = move_to(0);
+  ASSERT_TRUE(l.has_value());
+  EXPECT_EQ(l->control, kLoadP);
+  EXPECT_EQ(l->data_words, 2);
+  // A new profile velocity: V (and P), not A.
+  EXPECT_EQ(rig.Write(0x6081, 0, 1500, 4), 0u);
+  l = move_to(1000);
+  ASSERT_TRUE(l.has_value());
+  EXPECT_EQ(l->control, kLoadV | kLoadP);
+  EXPECT_EQ(l->data_words, 4);
+  // Velocity mode loads its own A/V: the next position set-point loads everything again.
+  EXPECT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  EXPECT_EQ(rig.Write(0x60FF, 0, 300, 4), 0u);
+  rig.Run(milliseconds(50));
+  EXPECT_EQ(rig.Write(0x60FF, 0, 0, 4), 0u);
+  rig.Run(milliseconds(300));
+  EXPECT_EQ(rig.Write(0x6060, 0, 1, 1), 0u);
+  rig.Run(milliseconds(10));
+  const int32_t here = rig.Position();
+  l = move_to(here + 500);
+  ASSERT_TRUE(l.has_value());
+  EXPECT_EQ(l->control, kLoadA | kLoadV | kLoadP);
 }
 
 TEST(Drive, ProfilePosition_RelativeMove_AddsToPreviousTarget) {
