@@ -15,6 +15,7 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -98,6 +99,15 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
                  o.slice_us,
                  "ask the kernel for an N us scheduler slice (EEVDF, Linux >= 6.12; 0: default)")
       ->check(CLI::Range(0, 100000));
+  app.add_option("--timer-lead-us",
+                 o.timer_lead_us,
+                 "wake N us before a reply is through and busy-wait the rest (hides the timer's "
+                 "wake-up latency; 0: wake at the time)")
+      ->check(CLI::Range(0, 1000));
+  app.add_option("--trace-latency",
+                 o.trace_path,
+                 "write wall/simulated time stamps of every wake-up, read, reply and write to FILE")
+      ->group("");  // hidden: a diagnostic for docs/benchmarks.md "Serial link"
   std::vector<std::string> args;
   for (int i = argc - 1; i >= 1; --i) {
     args.emplace_back(argv[i]);
@@ -170,6 +180,58 @@ int64_t MonotonicNs() {
   return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
+// --trace-latency: time stamps of the loop's events, kept in memory (no I/O on the measured path)
+// and written at exit, one line each: kind, wall ns since start, simulated ns, two values.
+//   P poll returned (a: 1 tick, 2 signal, 4 wire timer, 8 pty)   C loop turn starts
+//   S simulation caught up   R read (a: bytes, b: when the last host byte is through,
+//   simulated)   F firmware wrote (a: its UartWrite time, b: when its last byte is through)
+//   W pty write (a: bytes)   T wire timer armed (a: reply due, simulated, -1: none; b: wake, wall)
+class LatencyTrace {
+ public:
+  struct Event {
+    char kind;
+    int64_t wall_ns;
+    int64_t sim_ns;
+    int64_t a;
+    int64_t b;
+  };
+  bool enabled() const { return !path_.empty(); }
+  void Open(const std::string& path) {
+    path_ = path;
+    events_.reserve(kMaxEvents);
+  }
+  void Add(char kind, int64_t wall_ns, int64_t sim_ns, int64_t a, int64_t b) {
+    if (events_.size() < kMaxEvents) {
+      events_.push_back({kind, wall_ns, sim_ns, a, b});
+    }
+  }
+  void Write() const {
+    if (!enabled()) {
+      return;
+    }
+    std::FILE* f = std::fopen(path_.c_str(), "w");
+    if (f == nullptr) {
+      std::fprintf(stderr, "lm629-sim: cannot write %s: %s\n", path_.c_str(), std::strerror(errno));
+      return;
+    }
+    for (const Event& e : events_) {
+      std::fprintf(f,
+                   "%c %lld %lld %lld %lld\n",
+                   e.kind,
+                   static_cast<long long>(e.wall_ns),
+                   static_cast<long long>(e.sim_ns),
+                   static_cast<long long>(e.a),
+                   static_cast<long long>(e.b));
+    }
+    std::fclose(f);
+  }
+
+ private:
+  static constexpr size_t kMaxEvents = size_t{1} << 20;  // 40 MiB; events past it are dropped
+  std::string path_;
+  std::vector<Event> events_;
+};
+
 // Counts frames in one direction (the real decoder, so only good frames count).
 class FrameCounter {
  public:
@@ -216,12 +278,37 @@ class PtyServer {
   void CheckConnected();
   void HostClosed();
   void ReadHost();
-  void WriteHost();
+  void WriteHost(int64_t until_ns);
   bool HandleSignal();  // false: exit
   void InjectPendingCommandErrors();
-  void ArmWireTimer(int64_t wall_start_ns);
+  void ArmWireTimer();
+  void SpinToReplyDue();
+  // Simulated time at wall time `wall_ns` (CLOCK_MONOTONIC), and the first wall time at which
+  // simulated time `sim_ns` has been reached.
+  int64_t SimFromWall(int64_t wall_ns) const {
+    return static_cast<int64_t>(static_cast<double>(wall_ns - wall_start_ns_) * o_.time_scale);
+  }
+  int64_t WallFromSim(int64_t sim_ns) const {
+    int64_t wall_ns = wall_start_ns_ +
+                      static_cast<int64_t>(std::ceil(static_cast<double>(sim_ns) / o_.time_scale));
+    while (SimFromWall(wall_ns) < sim_ns) {
+      ++wall_ns;  // a rounding step of the double product; at most a few ns
+    }
+    return wall_ns;
+  }
   void PrintStats() const;
   bool Stalled() const { return InStall(sim_.now_ns() / kNsPerMs, o_.stall_ms, o_.stall_every_ms); }
+  void Trace(char kind, int64_t a = 0, int64_t b = 0) {
+    if (trace_.enabled()) {
+      trace_.Add(kind, MonotonicNs() - wall_start_ns_, sim_.now_ns(), a, b);
+    }
+  }
+  void TraceFirmwareWrite() {
+    if (trace_.enabled() && sim_.last_uart_write_ns() != traced_uart_write_ns_) {
+      traced_uart_write_ns_ = sim_.last_uart_write_ns();
+      Trace('F', traced_uart_write_ns_, sim_.device_bytes_through_ns());
+    }
+  }
 
   PtyOptions o_;
   SimArduino sim_;
@@ -233,8 +320,12 @@ class PtyServer {
   std::string slave_path_;
   bool connected_ = false;
   int timer_fd_ = -1;
-  int wire_timer_fd_ = -1;  // one-shot: when the bytes now on the wire are through
-  int64_t wire_timer_armed_ns_ = -1;
+  int wire_timer_fd_ = -1;            // one-shot: when the bytes now on the wire are through
+  int64_t wire_timer_armed_ns_ = -1;  // wall time it is armed for (-1: not armed)
+  int64_t reply_due_ns_ = -1;         // simulated time the device bytes now pending are through
+  uint64_t wire_wakeups_ = 0;
+  uint64_t spins_ = 0;
+  int64_t spin_ns_ = 0;
   int signal_fd_ = -1;
   std::deque<uint8_t> to_host_;
   int64_t reconnect_at_ns_ = -1;  // simulated time of the replug after SIGUSR2 (-1: none)
@@ -246,6 +337,9 @@ class PtyServer {
   uint64_t replugs_ = 0;
   uint8_t command_error_pending_ = 0;  // bit n: chip n gets an undefined command byte
   uint64_t command_errors_injected_ = 0;
+  int64_t wall_start_ns_ = 0;  // CLOCK_MONOTONIC at simulated time 0
+  LatencyTrace trace_;
+  int64_t traced_uart_write_ns_ = -1;
 };
 
 bool PtyServer::OpenPty() {
@@ -370,17 +464,27 @@ void PtyServer::ReadHost() {
       return;
     }
     bytes_read_ += static_cast<uint64_t>(n);
+    // The bytes enter the wire at the wall clock's simulated time of the read, never earlier:
+    // a turn preempted between its catch-up and here (or slowed by the pty write before it)
+    // would otherwise back-date them, and the reply would reach the host faster than the wire
+    // allows. Nor later: the simulation may have run ahead to the end of a firmware loop turn
+    // (5 µs idle, up to ~0.4 ms for a telemetry sample), and the wire does not wait for it.
+    const int64_t read_ns = SimFromWall(MonotonicNs());
+    sim_.AdvanceTo(read_ns);
     for (ssize_t i = 0; i < n; ++i) {
       if (const std::optional<uint8_t> b = to_device_faults_.Apply(buffer[i])) {
         to_device_frames_.Feed(*b);
-        sim_.HostWrite(&*b, 1);
+        sim_.HostWriteAt(read_ns, &*b, 1);
       }
     }
+    Trace('R', n, sim_.host_bytes_through_ns());
   }
 }
 
-void PtyServer::WriteHost() {
-  for (uint8_t b : sim_.TakeHostBytes()) {
+// Hands the device bytes through by simulated time `until_ns` (the wall clock's, not the
+// simulator's: the simulation may have run ahead to the end of a firmware loop turn) to the pty.
+void PtyServer::WriteHost(int64_t until_ns) {
+  for (uint8_t b : sim_.TakeHostBytes(until_ns)) {
     to_host_frames_.Feed(b);
     if (!connected_) {
       ++bytes_lost_unplugged_;  // nobody listens: a USB CDC port drops it too
@@ -406,6 +510,7 @@ void PtyServer::WriteHost() {
     }
     to_host_.erase(to_host_.begin(), to_host_.begin() + w);
     bytes_written_ += static_cast<uint64_t>(w);
+    Trace('W', w);
   }
 }
 
@@ -473,35 +578,64 @@ void PtyServer::InjectPendingCommandErrors() {
 // The periodic tick alone releases a reply up to one tick after its last byte left the simulated
 // wire, and makes the firmware see a request up to one tick late: at 1 Mbaud a 23-byte round
 // trip is 230 µs of wire time, so a 100 µs tick added up to ~40 % (docs/benchmarks.md "Serial
-// link"). This one-shot timer wakes the loop when the bytes now on either wire are through:
-// the host->device bytes (the firmware then has the whole request and answers in the same
-// AdvanceTo) and the device->host bytes (the whole reply then goes to the pty in one write).
-// Each estimate is an upper bound (bytes leave back to back, the last one no later than
-// now + pending × byte time), 1 µs late on purpose so the wake-up's AdvanceTo passes it.
-void PtyServer::ArmWireTimer(int64_t wall_start_ns) {
+// link"). This one-shot timer wakes the loop when the bytes now on either wire are through, at
+// the exact simulated times the wire model gives (SimArduino::*_through_ns):
+//  * host->device: the last byte's stop bit (the firmware then has the whole request and
+//    answers in that wake-up's AdvanceTo, in simulated time, however late the wake-up is);
+//  * device->host: the last reply byte's stop bit, then the whole reply goes to the pty in one
+//    write. This one is on the round trip's path, and a timer expiry is late by its wake-up
+//    latency (35 µs median, 85 µs p99 on the KVM build machine even under SCHED_FIFO, measured
+//    2026-12-15), so the timer is armed --timer-lead-us early and SpinToReplyDue() busy-waits
+//    the rest: a byte still never reaches the pty before its time, and it costs at most the
+//    lead in CPU per reply.
+void PtyServer::ArmWireTimer() {
   if (!o_.wire_timer) {
     return;
   }
-  const int64_t now = sim_.now_ns();
-  int64_t due = -1;
+  int64_t wake_ns = -1;  // wall
   if (connected_ && sim_.host_bytes_pending() > 0) {
-    due = now + static_cast<int64_t>(sim_.host_bytes_pending()) * sim_.byte_time_ns();
+    // AdvanceTo(t) runs loop turns while now < t, so the last byte is read by a catch-up to
+    // 1 ns past its stop bit. A byte already through arrived during the last firmware turn:
+    // the next turn reads it, so any wake past the present will do.
+    wake_ns = WallFromSim(std::max(sim_.host_bytes_through_ns(), sim_.now_ns()) + 1);
   }
-  if (sim_.device_bytes_pending() > 0) {
-    const int64_t tx =
-        now + static_cast<int64_t>(sim_.device_bytes_pending()) * sim_.byte_time_ns();
-    due = due < 0 ? tx : std::min(due, tx);
+  reply_due_ns_ = sim_.device_bytes_through_ns();
+  if (reply_due_ns_ >= 0) {
+    const int64_t tx_ns = WallFromSim(reply_due_ns_) - o_.timer_lead_us * 1000;
+    wake_ns = wake_ns < 0 ? tx_ns : std::min(wake_ns, tx_ns);
   }
-  if (due < 0 || due == wire_timer_armed_ns_) {
+  if (wake_ns < 0 || wake_ns == wire_timer_armed_ns_) {
     return;
   }
-  wire_timer_armed_ns_ = due;
-  const int64_t wall_ns =
-      wall_start_ns + static_cast<int64_t>(static_cast<double>(due) / o_.time_scale) + 1000;
+  wire_timer_armed_ns_ = wake_ns;
   itimerspec spec{};
-  spec.it_value.tv_sec = wall_ns / 1'000'000'000;
-  spec.it_value.tv_nsec = wall_ns % 1'000'000'000;
+  spec.it_value.tv_sec = wake_ns / 1'000'000'000;
+  spec.it_value.tv_nsec = wake_ns % 1'000'000'000;
   timerfd_settime(wire_timer_fd_, TFD_TIMER_ABSTIME, &spec, nullptr);
+  Trace('T', reply_due_ns_, wake_ns - wall_start_ns_);
+}
+
+// After a wire-timer expiry: if it was the early wake for pending device bytes, wait on the
+// CPU until the wall clock reaches their time (the loop then hands them over at once).
+void PtyServer::SpinToReplyDue() {
+  ++wire_wakeups_;
+  if (reply_due_ns_ < 0) {
+    return;
+  }
+  const int64_t due_ns = WallFromSim(reply_due_ns_);
+  const int64_t start_ns = MonotonicNs();
+  if (start_ns >= due_ns || due_ns - start_ns > o_.timer_lead_us * 1000) {
+    return;  // late already, or woken for the host->device bytes
+  }
+  ++spins_;
+  int64_t now_ns = start_ns;
+  while (now_ns < due_ns) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+    now_ns = MonotonicNs();
+  }
+  spin_ns_ += now_ns - start_ns;
 }
 
 void PtyServer::PrintStats() const {
@@ -510,7 +644,8 @@ void PtyServer::PrintStats() const {
                "lm629-sim: stats: simulated %.3f s; host->device %llu bytes read, %llu frames, "
                "%llu dropped, %llu corrupted; device->host %llu bytes written, %llu frames, "
                "%llu dropped, %llu corrupted, %llu lost unplugged; %llu lost in resets; "
-               "%llu resets, %llu opens, %llu replugs, %llu command errors injected\n",
+               "%llu resets, %llu opens, %llu replugs, %llu command errors injected; "
+               "wire timer %llu wake-ups, %llu early (busy-waited %.3f ms)\n",
                static_cast<double>(sim_.now_ns()) / 1e9,
                static_cast<unsigned long long>(bytes_read_),
                static_cast<unsigned long long>(to_device_frames_.frames()),
@@ -525,7 +660,10 @@ void PtyServer::PrintStats() const {
                static_cast<unsigned long long>(s.resets),
                static_cast<unsigned long long>(opens_),
                static_cast<unsigned long long>(replugs_),
-               static_cast<unsigned long long>(command_errors_injected_));
+               static_cast<unsigned long long>(command_errors_injected_),
+               static_cast<unsigned long long>(wire_wakeups_),
+               static_cast<unsigned long long>(spins_),
+               static_cast<double>(spin_ns_) / 1e6);
 }
 
 int PtyServer::Run() {
@@ -570,13 +708,15 @@ int PtyServer::Run() {
   if (o_.reset_every_ms > 0) {
     next_reset_ns_ = o_.reset_every_ms * kNsPerMs;
   }
-  const int64_t wall_start_ns = MonotonicNs();
+  if (!o_.trace_path.empty()) {
+    trace_.Open(o_.trace_path);
+  }
+  wall_start_ns_ = MonotonicNs();
   for (;;) {
-    const int64_t sim_target_ns =
-        static_cast<int64_t>(static_cast<double>(MonotonicNs() - wall_start_ns) * o_.time_scale);
+    const int64_t sim_target_ns = SimFromWall(MonotonicNs());
     if (o_.duration_ms > 0 && sim_target_ns >= o_.duration_ms * kNsPerMs) {
       sim_.AdvanceTo(o_.duration_ms * kNsPerMs);
-      WriteHost();
+      WriteHost(o_.duration_ms * kNsPerMs);
       break;
     }
     while (next_reset_ns_ >= 0 && sim_target_ns >= next_reset_ns_) {
@@ -590,17 +730,19 @@ int PtyServer::Run() {
         return 1;
       }
     }
+    Trace('C');
     CheckConnected();
-    // Host bytes read now enter the wire at the simulated present, so catch up first, to the
-    // wall clock of now rather than of the loop's top: a request read after a preemption
-    // here was otherwise stamped as having arrived up to that long before it was written.
-    sim_.AdvanceTo(std::max(
-        sim_target_ns,
-        static_cast<int64_t>(static_cast<double>(MonotonicNs() - wall_start_ns) * o_.time_scale)));
+    // Catch up to the wall clock of now rather than of the loop's top (a preemption in between
+    // would otherwise make the firmware late); ReadHost() catches up again at each read.
+    // Device bytes first: after a wire-timer wake they are what the host waits for.
+    const int64_t present_ns = std::max(sim_target_ns, SimFromWall(MonotonicNs()));
+    sim_.AdvanceTo(present_ns);
+    Trace('S');
+    TraceFirmwareWrite();
+    WriteHost(present_ns);
     InjectPendingCommandErrors();
     ReadHost();
-    WriteHost();
-    ArmWireTimer(wall_start_ns);
+    ArmWireTimer();
 
     pollfd fds[4] = {
         {timer_fd_, POLLIN, 0}, {signal_fd_, POLLIN, 0}, {wire_timer_fd_, POLLIN, 0}, {-1, 0, 0}};
@@ -622,6 +764,11 @@ int PtyServer::Run() {
       std::fprintf(stderr, "lm629-sim: poll: %s\n", std::strerror(errno));
       return 1;
     }
+    if (trace_.enabled()) {
+      Trace('P',
+            ((fds[0].revents & POLLIN) != 0 ? 1 : 0) | ((fds[1].revents & POLLIN) != 0 ? 2 : 0) |
+                ((fds[2].revents & POLLIN) != 0 ? 4 : 0) | (fds[3].revents != 0 ? 8 : 0));
+    }
     if ((fds[0].revents & POLLIN) != 0) {
       uint64_t expirations = 0;
       (void)!read(timer_fd_, &expirations, sizeof expirations);
@@ -630,6 +777,7 @@ int PtyServer::Run() {
       uint64_t expirations = 0;
       (void)!read(wire_timer_fd_, &expirations, sizeof expirations);
       wire_timer_armed_ns_ = -1;
+      SpinToReplyDue();
     }
     if ((fds[1].revents & POLLIN) != 0 && !HandleSignal()) {
       break;
@@ -639,6 +787,7 @@ int PtyServer::Run() {
     }
   }
   PrintStats();
+  trace_.Write();
   return 0;
 }
 

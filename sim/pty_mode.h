@@ -16,6 +16,9 @@
 //    undefined command byte 3Fh on the chip model between two firmware loop turns, once the chip
 //    is neither busy nor resetting; status bit 1 then stays latched until the host's RSTI
 //    (PtyModeTest.Sigrtmin_LatchesCommandErrorOnChip0UntilRsti).
+//  * a reply's wake-up comes --timer-lead-us (100) early and the rest is busy-waited, trading
+//    at most that much CPU per reply for the timer's wake-up latency; no byte reaches the pty
+//    before its simulated time (PtyModeTest.RdrpAtOneMbaud_TimerLead200us_*).
 #pragma once
 
 #include <cstdint>
@@ -72,6 +75,8 @@ struct PtyOptions {
   int64_t tick_us = 1000;        ///< --tick-us: timerfd period
   bool wire_timer = true;        ///< --no-wire-timer clears it: wake on the tick only
   int64_t slice_us = 0;          ///< --slice-us N: request an N µs scheduler slice (0: default)
+  int64_t timer_lead_us = 100;   ///< --timer-lead-us N: reply wake N µs early, rest busy-waited
+  std::string trace_path;        ///< --trace-latency FILE (hidden): per-event time stamps
 };
 
 /// Parses the pty mode's command line (argv[0] is the program name; a leading "pty" word is

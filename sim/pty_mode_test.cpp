@@ -468,6 +468,20 @@ TEST(PtyOptions, WireTimerOnByDefault_NoWireTimerAndSliceParsed) {
   EXPECT_TRUE(PtyOptions{}.wire_timer);
 }
 
+TEST(PtyOptions, TimerLead100usByDefault_ZeroAndTraceLatencyParsed_OverOneMsRejected) {
+  EXPECT_EQ(PtyOptions{}.timer_lead_us, 100);
+  EXPECT_TRUE(PtyOptions{}.trace_path.empty());
+  const char* argv[] = {"lm629-sim", "--timer-lead-us", "0", "--trace-latency", "/tmp/t.txt"};
+  int code = -1;
+  const std::optional<PtyOptions> o = ParsePtyOptions(5, const_cast<char**>(argv), &code);
+  ASSERT_TRUE(o.has_value());
+  EXPECT_EQ(o->timer_lead_us, 0);
+  EXPECT_EQ(o->trace_path, "/tmp/t.txt");
+  const char* bad[] = {"lm629-sim", "--timer-lead-us", "1001"};
+  EXPECT_FALSE(ParsePtyOptions(3, const_cast<char**>(bad), &code).has_value());
+  EXPECT_NE(code, 0);
+}
+
 // One transaction on chip `chip`: `ops` as an OpWriter built them; @returns the reply's result
 // bytes, or nullopt if no reply came.
 std::optional<std::vector<uint8_t>> Transact(gateway::PosixSerialPort& port,
@@ -500,6 +514,39 @@ std::optional<uint8_t> ReadChipStatus(gateway::PosixSerialPort& port, uint8_t se
     return std::nullopt;
   }
   return (*results)[0];
+}
+
+// The reply wake-up comes --timer-lead-us early and busy-waits the rest; that must never hand a
+// byte over before its simulated time. Every RDRP round trip takes at least its 23 bytes of
+// wire time (more when a sequence byte is escaped) plus the firmware's modelled 101.68 µs
+// (SimArduino.RdrpAtOneMbaud_...); a lead of 200 µs makes nearly every reply wake early.
+TEST_F(PtyModeTest, RdrpAtOneMbaud_TimerLead200us_NoRoundTripFasterThanWirePlusFirmware) {
+  ASSERT_FALSE(Start({"--timer-lead-us", "200"}).empty());
+  auto port = Open(1000000);
+  ASSERT_NE(port, nullptr);
+  (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
+  uint8_t buffer[8];
+  link::OpWriter ops(buffer, sizeof buffer);
+  ops.WriteCommand(lm629::CommandCode(lm629::Lm629Command::kReadRealPosition));
+  ops.ReadWords(2);
+  std::vector<std::chrono::microseconds> times;
+  for (uint8_t sequence = 1; sequence <= 50; ++sequence) {
+    const auto start = std::chrono::steady_clock::now();
+    const auto results = Transact(*port, sequence, ops);
+    ASSERT_TRUE(results.has_value()) << "no reply to sequence " << int{sequence};
+    EXPECT_EQ(*results, std::vector<uint8_t>(4, 0x00));  // two words: the shaft at rest, 0
+    times.push_back(std::chrono::duration_cast<std::chrono::microseconds>(
+        std::chrono::steady_clock::now() - start));
+  }
+  std::sort(times.begin(), times.end());
+  EXPECT_GE(times.front(), std::chrono::microseconds(230 + 102)) << "faster than wire + firmware";
+  port.reset();
+  const std::string stats = Stop();
+  // The early path ran: "wire timer N wake-ups, M early" with M > 0.
+  const size_t at = stats.find(" early (busy-waited");
+  ASSERT_NE(at, std::string::npos) << stats;
+  EXPECT_NE(stats.substr(at - 2, 2), " 0") << stats;
+  RecordProperty("median_rdrp_round_trip_us", std::to_string(times[times.size() / 2].count()));
 }
 
 TEST_F(PtyModeTest, Sigrtmin_LatchesCommandErrorOnChip0UntilRsti) {

@@ -249,18 +249,21 @@ void SimArduino::AdvanceTo(int64_t time_ns) {
   SyncAxes();
 }
 
-void SimArduino::HostWrite(const uint8_t* data, size_t size) {
+void SimArduino::HostWrite(const uint8_t* data, size_t size) { HostWriteAt(now_ns_, data, size); }
+
+void SimArduino::HostWriteAt(int64_t at_ns, const uint8_t* data, size_t size) {
   for (size_t i = 0; i < size; ++i) {
-    const int64_t start_ns = std::max(now_ns_, rx_wire_free_ns_);
+    const int64_t start_ns = std::max(at_ns, rx_wire_free_ns_);
     rx_wire_free_ns_ = start_ns + byte_ns_;
     rx_.push_back({rx_wire_free_ns_, data[i]});
   }
   stats_.bytes_from_host += size;
 }
 
-std::vector<uint8_t> SimArduino::TakeHostBytes() {
+std::vector<uint8_t> SimArduino::TakeHostBytes(int64_t until_ns) {
+  until_ns = std::min(until_ns, now_ns_);
   std::vector<uint8_t> out;
-  while (!tx_.empty() && tx_.front().time_ns <= now_ns_) {
+  while (!tx_.empty() && tx_.front().time_ns <= until_ns) {
     out.push_back(tx_.front().byte);
     tx_.pop_front();
   }

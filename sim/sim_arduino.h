@@ -155,12 +155,28 @@ class SimArduino {
   /// the previous one.
   void HostWrite(const uint8_t* data, size_t size);
   void HostWrite(const std::vector<uint8_t>& bytes) { HostWrite(bytes.data(), bytes.size()); }
+  /// The same from `at_ns` on (or when the wire is free). `at_ns` may lie before now_ns(): a
+  /// real-time caller whose last AdvanceTo() ended after its target (a loop turn, e.g. a bus
+  /// transaction, runs to its end) hands over bytes that were already on the wire meanwhile.
+  /// The firmware reads those already through at its next loop turn, as the AVR takes them
+  /// from its RX ring after the turn; no byte is read before its stop bit.
+  void HostWriteAt(int64_t at_ns, const uint8_t* data, size_t size);
   /// Bytes on the host->device wire not yet taken by the firmware.
   size_t host_bytes_pending() const { return rx_.size(); }
   /// Device -> host: every byte whose stop bit has left by now_ns(), in order.
-  std::vector<uint8_t> TakeHostBytes();
+  std::vector<uint8_t> TakeHostBytes() { return TakeHostBytes(now_ns_); }
+  /// The same, but only the bytes whose stop bit has left by min(`until_ns`, now_ns()): the last
+  /// loop turn of AdvanceTo() may end after its target, and a real-time caller must not hand a
+  /// byte over before the wall clock has reached its time.
+  std::vector<uint8_t> TakeHostBytes(int64_t until_ns);
   /// Device -> host bytes written by the firmware and not yet taken (in flight or done).
   size_t device_bytes_pending() const { return tx_.size(); }
+  /// When the stop bit of the last host byte on the wire arrives (-1: none pending): the
+  /// earliest time the firmware can have all of them.
+  int64_t host_bytes_through_ns() const { return rx_.empty() ? -1 : rx_.back().time_ns; }
+  /// When the stop bit of the last device byte not yet taken has left (-1: none pending): the
+  /// earliest time TakeHostBytes() returns all of them.
+  int64_t device_bytes_through_ns() const { return tx_.empty() ? -1 : tx_.back().time_ns; }
 
   /// The board resets as if DTR toggled: the firmware restarts (after Params::boot_ns, then
   /// sends its boot hello again); bytes on the wire in either direction are lost. The LM629s

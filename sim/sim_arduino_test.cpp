@@ -220,6 +220,89 @@ TEST(SimArduino, RdrpTransaction_BusTimeNearSimavrFigure) {
   RecordProperty("rdrp_bus_us", std::to_string(bus_ns / kUs));
 }
 
+// The round trip the pty mode's wire timer reproduces in real time (docs/benchmarks.md "Serial
+// link"), pinned to the ns: an RDRP request complete on the wire at t1 is answered at exactly
+// t1 + the firmware's modelled time, and the 12-byte reply is through exactly 12 byte times
+// later; TakeHostBytes(until) hands over no byte before its stop bit, even when the last loop
+// turn has run the simulation past `until`.
+TEST(SimArduino, RdrpAtOneMbaud_ReplyThroughExactlyFirmwareTimeAndTwelveByteTimesAfterRequest) {
+  SimArduino sim(DefaultParams());
+  ASSERT_EQ(sim.byte_time_ns(), 10 * kUs);
+  BootAndDrain(sim);
+  (void)ResetCheck(sim, 1);
+  sim.AdvanceTo(sim.now_ns() + 1 * kMs);  // idle: the chip is long not busy
+  uint8_t ops_buf[16];
+  link::OpWriter ops(ops_buf, sizeof ops_buf);
+  ops.WriteCommand(lm629::CommandCode(lm629::Lm629Command::kReadRealPosition));
+  ops.ReadWords(2);
+  const std::vector<uint8_t> frame = TransactionFrame(2, 0, ops);
+  ASSERT_EQ(frame.size(), 11u);
+  EXPECT_EQ(sim.host_bytes_through_ns(), -1);
+  EXPECT_EQ(sim.device_bytes_through_ns(), -1);
+  const int64_t t0 = sim.now_ns();
+  sim.HostWrite(frame);
+  const int64_t request_through_ns = t0 + 11 * 10 * kUs;
+  EXPECT_EQ(sim.host_bytes_through_ns(), request_through_ns);
+
+  // AdvanceTo(t) runs the loop while now < t, so a stop bit at exactly t is not read yet ...
+  sim.AdvanceTo(request_through_ns);
+  EXPECT_EQ(sim.host_bytes_pending(), 1u);
+  // ... and 1 ns later it is (the pty loop's wake-up): the idle firmware's loop turns meet each
+  // byte as it arrives, so it reads the last one at its stop bit and answers in that turn.
+  sim.AdvanceTo(request_through_ns + 1);
+  EXPECT_EQ(sim.host_bytes_pending(), 0u);
+  // The firmware's modelled RDRP time: decoder, 3 bus calls over the chip model, encoder.
+  EXPECT_EQ(sim.last_uart_write_ns() - request_through_ns, 101'680);
+  ASSERT_EQ(sim.device_bytes_pending(), 12u);
+  const int64_t reply_through_ns = sim.last_uart_write_ns() + 12 * 10 * kUs;
+  EXPECT_EQ(sim.device_bytes_through_ns(), reply_through_ns);
+
+  sim.AdvanceTo(reply_through_ns - 1);
+  EXPECT_EQ(sim.TakeHostBytes(reply_through_ns - 1).size(), 11u);
+  sim.AdvanceTo(reply_through_ns);
+  const std::vector<uint8_t> last = sim.TakeHostBytes(reply_through_ns);
+  ASSERT_EQ(last.size(), 1u);
+  EXPECT_EQ(last[0], 0x7E);
+  EXPECT_EQ(sim.device_bytes_through_ns(), -1);
+}
+
+// A request read while the simulation has run ahead of the wall clock (here: to the end of the
+// first RDRP's loop turn) is on the wire from the time it was handed over, not from the end of
+// that turn; the firmware takes the bytes already through at its next turn and answers both.
+TEST(SimArduino, HostWriteAt_BeforeNow_BytesOnWireFromThenFirmwareAnswersAtNextTurn) {
+  SimArduino sim(DefaultParams());
+  BootAndDrain(sim);
+  (void)ResetCheck(sim, 1);
+  sim.AdvanceTo(sim.now_ns() + 1 * kMs);
+  uint8_t ops_buf[16];
+  link::OpWriter ops(ops_buf, sizeof ops_buf);
+  ops.WriteCommand(lm629::CommandCode(lm629::Lm629Command::kReadRealPosition));
+  ops.ReadWords(2);
+  const std::vector<uint8_t> first = TransactionFrame(2, 0, ops);
+  const std::vector<uint8_t> second = TransactionFrame(3, 0, ops);
+  ASSERT_EQ(second.size(), 11u);
+  sim.HostWrite(first);
+  const int64_t first_through_ns = sim.host_bytes_through_ns();
+  sim.AdvanceTo(first_through_ns + 1);
+  ASSERT_GT(sim.now_ns(), first_through_ns + 100 * kUs) << "the turn ran the transaction";
+  const int64_t at_ns = first_through_ns + 1 * kUs;  // behind now_ns()
+  sim.HostWriteAt(at_ns, second.data(), second.size());
+  EXPECT_EQ(sim.host_bytes_through_ns(), at_ns + 11 * 10 * kUs);
+  // The turn that reads the first 10 bytes ends 5 µs later, just after the 11th's stop bit; the
+  // next turn reads it and answers.
+  const int64_t second_through_ns = at_ns + 11 * 10 * kUs;
+  sim.AdvanceTo(second_through_ns + 1);
+  EXPECT_EQ(sim.host_bytes_pending(), 1u);
+  sim.AdvanceTo(sim.now_ns() + 1);
+  EXPECT_EQ(sim.host_bytes_pending(), 0u);
+  EXPECT_GT(sim.last_uart_write_ns(), second_through_ns + 100 * kUs) << "not before its time";
+  sim.AdvanceTo(sim.device_bytes_through_ns());
+  const auto frames = Frames(sim.TakeHostBytes());
+  ASSERT_EQ(frames.size(), 2u);
+  EXPECT_EQ(frames[0][2], 2);  // sequence numbers: both answered, in order
+  EXPECT_EQ(frames[1][2], 3);
+}
+
 std::vector<uint8_t> TelemetryControlFrame(uint8_t sequence, bool enabled, uint16_t rate_hz) {
   link::TelemetryControlRequest rq;
   rq.enabled = enabled;

@@ -10,10 +10,15 @@
 //  * "pty echo": a child process that answers every 11 bytes with 12 bytes through a pty, with
 //    no simulation and no throttle: the physical limit of two processes and a pty here;
 //  * "tick 100 us": lm629-sim --tick-us 100 --no-wire-timer (the simulator before 2026-12-14);
-//  * "wire timer": lm629-sim with its default 1 ms tick and the wire timer;
+//  * "wire timer": lm629-sim with its default 1 ms tick and the wire timer (whose reply wake-up
+//    comes --timer-lead-us early and busy-waits the rest);
+//  * "wire timer, no lead": the same with --timer-lead-us 0 (the wake-up latency on the path);
 //  * "wire timer + slice": the same, with both processes asking for a 100 µs EEVDF slice.
 //
 // Usage: link-bench [--sim PATH] [--requests N] [--rounds R] [--telemetry-ms MS]
+//                   [--baud B]... [--variant NAME]... [--sim-arg ARG]...
+// --baud and --variant (repeatable) restrict the table to those rows; --sim-arg passes ARG to
+// every lm629-sim, e.g. `--sim-arg --trace-latency --sim-arg FILE` (docs/simulator.md).
 #include <fcntl.h>
 #include <poll.h>
 #include <sched.h>
@@ -51,6 +56,9 @@ struct Options {
   int requests = 2000;
   int rounds = 4;
   int telemetry_ms = 1000;
+  std::vector<uint32_t> bauds = {115200u, 1000000u};  // --baud B (repeatable) replaces them
+  std::vector<std::string> only;                      // --variant NAME (repeatable): only these
+  std::vector<std::string> sim_args;                  // --sim-arg ARG (repeatable): to every sim
 };
 
 struct Variant {
@@ -65,6 +73,7 @@ const std::vector<Variant>& Variants() {
       {"pty echo", true, {}, 0},
       {"tick 100 us", false, {"--tick-us", "100", "--no-wire-timer"}, 0},
       {"wire timer", false, {}, 0},
+      {"wire timer, no lead", false, {"--timer-lead-us", "0"}, 0},
       {"wire timer + slice 100 us", false, {"--slice-us", "100"}, 100},
   };
   return v;
@@ -110,6 +119,7 @@ pid_t StartSim(const Options& o,
     std::vector<std::string> args = {
         o.sim, "--link", link, "--baud", std::to_string(baud), "--no-reset-on-open"};
     args.insert(args.end(), extra.begin(), extra.end());
+    args.insert(args.end(), o.sim_args.begin(), o.sim_args.end());
     const int null_fd = open("/dev/null", O_WRONLY);  // its pty and stats lines: not the table's
     dup2(null_fd, STDOUT_FILENO);
     dup2(null_fd, STDERR_FILENO);
@@ -288,6 +298,7 @@ void RunSim(const Options& o, uint32_t baud, const Variant& v, int requests, Fig
 int main(int argc, char** argv) {
   Options o;
   o.sim = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "lm629-sim").string();
+  bool baud_given = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -305,10 +316,19 @@ int main(int argc, char** argv) {
       o.rounds = std::max(1, std::atoi(next().c_str()));
     } else if (a == "--telemetry-ms") {
       o.telemetry_ms = std::atoi(next().c_str());
+    } else if (a == "--baud") {
+      if (!baud_given)
+        o.bauds.clear();
+      baud_given = true;
+      o.bauds.push_back(static_cast<uint32_t>(std::strtoul(next().c_str(), nullptr, 10)));
+    } else if (a == "--variant") {
+      o.only.push_back(next());
+    } else if (a == "--sim-arg") {
+      o.sim_args.push_back(next());
     } else {
       std::fprintf(stderr,
                    "usage: link-bench [--sim PATH] [--requests N] [--rounds R] "
-                   "[--telemetry-ms MS]\n");
+                   "[--telemetry-ms MS] [--baud B]... [--variant NAME]... [--sim-arg ARG]...\n");
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -318,8 +338,16 @@ int main(int argc, char** argv) {
     return 1;
   }
   SetLogLevel(LogLevel::kWarning);
-  const std::vector<uint32_t> bauds = {115200u, 1000000u};
-  const std::vector<Variant>& variants = Variants();
+  const std::vector<uint32_t>& bauds = o.bauds;
+  std::vector<Variant> variants;
+  for (const Variant& v : Variants()) {
+    if (o.only.empty() || std::find(o.only.begin(), o.only.end(), v.name) != o.only.end())
+      variants.push_back(v);
+  }
+  if (variants.empty()) {
+    std::fprintf(stderr, "link-bench: no variant matches --variant\n");
+    return 2;
+  }
   std::vector<std::vector<Figures>> figures(bauds.size(), std::vector<Figures>(variants.size()));
   const int per_round = std::max(1, o.requests / o.rounds);
   for (int round = 0; round < o.rounds; ++round) {
