@@ -17,3 +17,9 @@ add_dependencies(canopen-bench can-echo tvs-gatewayd)
 add_executable(drive-bench drive_bench.cpp)
 target_link_libraries(drive-bench PRIVATE gw_sys gw_test_support)
 add_dependencies(drive-bench can-echo tvs-gatewayd lm629-sim)
+
+# Set-point benchmark on the host (docs/benchmarks.md "CiA 402 drive"): RPDO new set-point ->
+# statusword bit 12 through the daemon's cores in one process (no SocketCAN) and lm629-sim's pty.
+add_executable(setpoint-bench setpoint_bench.cpp)
+target_link_libraries(setpoint-bench PRIVATE gw_daemon gw_test_support)
+add_dependencies(setpoint-bench lm629-sim)
