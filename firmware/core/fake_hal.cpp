@@ -225,7 +225,7 @@ void FakeHal::DoSetRstPin(uint8_t c, bool high) {
 }
 
 bool FakeHal::DoUartRead(uint8_t* byte) {
-  if (uart_rx.empty()) {
+  if (uart_rx.empty() || now_us < uart_rx_from_us) {
     return false;
   }
   *byte = uart_rx.front();

@@ -39,6 +39,7 @@ class FakeHal final : public Hal {
   uint32_t now_us = 0;
   uint32_t us_per_strobe = 1;  ///< fake time each bus strobe takes
   std::deque<uint8_t> uart_rx;
+  uint32_t uart_rx_from_us = 0;  ///< uart_rx is readable only once now_us reaches this
   std::vector<uint8_t> uart_tx;
 
   const std::vector<std::string>& events() const { return events_; }

@@ -47,6 +47,11 @@ void LinkHandler::Start() {
 }
 
 void LinkHandler::Poll() {
+  ServeRequests();
+  MaybeSendTelemetry(hal_.NowUs());
+}
+
+void LinkHandler::ServeRequests() {
   uint8_t byte = 0;
   for (size_t i = 0; i < kMaxRxBytesPerPoll && hal_.UartRead(&byte); ++i) {
     switch (decoder_.Process(byte)) {
@@ -66,7 +71,17 @@ void LinkHandler::Poll() {
         break;
     }
   }
-  MaybeSendTelemetry(hal_.NowUs());
+}
+
+// A sample reads 4 registers per chip (≈ 10 bus accesses, ≈ 0.35 ms with the chip busy
+// 15-25 µs after each). A request that arrives meanwhile is served between two register reads
+// instead of after the whole sample and its frame: it waits at most one register read, and
+// its reply leaves before the telemetry frame. The sample then straddles the request (its
+// registers are read on both sides of it; the status byte, read last, is after it).
+void LinkHandler::ServeDuringSample() {
+  if (sampling_) {
+    ServeRequests();
+  }
 }
 
 void LinkHandler::OnFrame(const uint8_t* content, size_t size) {
@@ -101,6 +116,7 @@ size_t LinkHandler::Execute(const link::MessageView& v, uint8_t* reply, size_t c
   }
   if (v.header.type == link::MessageType::kHelloRequest) {
     telemetry_enabled_ = false;  // a new host session starts quiet
+    sample_spoiled_ = sampling_;
     return EncodeHello(v.header.sequence, reply, capacity);
   }
   if (v.header.version != link::kProtocolVersion) {
@@ -200,6 +216,7 @@ size_t LinkHandler::ExecuteReset(const link::MessageView& v, uint8_t* reply, siz
   if (rq.chip >= config_.chip_count) {
     return Error(v, link::ErrorCode::kBadChipIndex, config_.chip_count, reply, capacity);
   }
+  sample_spoiled_ = sampling_;  // the rest of a sample in progress would read a resetting chip
   bus_.PulseReset(rq.chip);
   link::ResetChipReply rp;
   rp.chip = rq.chip;
@@ -219,6 +236,7 @@ size_t LinkHandler::ExecuteTelemetryControl(const link::MessageView& v,
     return Error(v, link::ErrorCode::kBadArgument, 0, reply, capacity);
   }
   const bool was_enabled = telemetry_enabled_;
+  sample_spoiled_ = sampling_;  // the host asked for a new schedule: the next sample starts it
   telemetry_enabled_ = rq.enabled;
   telemetry_rate_hz_ = rq.rate_hz;
   // Rounded to the nearest microsecond: 1 kHz -> 1000 µs, 3 Hz -> 333333 µs.
@@ -240,16 +258,22 @@ void LinkHandler::ReadSample(uint8_t chip, link::ChipSample* s) {
   uint16_t velocity = 0;
   uint16_t signals = 0;
   uint8_t status = 0;
-  const bool ok =
-      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealPosition)) ==
-          BusStatus::kOk &&
-      bus_.ReadLong(chip, &real) == BusStatus::kOk &&
-      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadDesiredPosition)) ==
-          BusStatus::kOk &&
-      bus_.ReadLong(chip, &desired) == BusStatus::kOk &&
-      bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealVelocity)) ==
-          BusStatus::kOk &&
-      bus_.ReadWord(chip, &velocity) == BusStatus::kOk &&
+  bool ok = bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealPosition)) ==
+                BusStatus::kOk &&
+            bus_.ReadLong(chip, &real) == BusStatus::kOk;
+  ServeDuringSample();
+  ok = ok && !sample_spoiled_ &&
+       bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadDesiredPosition)) ==
+           BusStatus::kOk &&
+       bus_.ReadLong(chip, &desired) == BusStatus::kOk;
+  ServeDuringSample();
+  ok = ok && !sample_spoiled_ &&
+       bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadRealVelocity)) ==
+           BusStatus::kOk &&
+       bus_.ReadWord(chip, &velocity) == BusStatus::kOk;
+  ServeDuringSample();
+  ok =
+      ok && !sample_spoiled_ &&
       bus_.WriteCommand(chip, static_cast<uint8_t>(Lm629Command::kReadSignals)) == BusStatus::kOk &&
       bus_.ReadWord(chip, &signals) == BusStatus::kOk &&
       bus_.WaitNotBusy(chip, &status) == BusStatus::kOk;
@@ -272,8 +296,23 @@ void LinkHandler::MaybeSendTelemetry(uint32_t now_us) {
   link::Telemetry t;
   t.device_time_us = now_us;
   t.sample_count = config_.chip_count;
-  for (uint8_t chip = 0; chip < config_.chip_count; ++chip) {
+  uint16_t counters[link::kMaxChips];
+  for (uint8_t chip = 0; chip < link::kMaxChips; ++chip) {
+    counters[chip] = sample_counter_[chip];
+  }
+  sampling_ = true;
+  sample_spoiled_ = false;
+  for (uint8_t chip = 0; chip < config_.chip_count && !sample_spoiled_; ++chip) {
     ReadSample(chip, &t.samples[chip]);
+  }
+  sampling_ = false;
+  if (sample_spoiled_) {
+    // A hello, a chip reset or a telemetry control came in during the sample: drop it as if
+    // it had not been taken (counters back); the schedule is whatever that request set.
+    for (uint8_t chip = 0; chip < link::kMaxChips; ++chip) {
+      sample_counter_[chip] = counters[chip];
+    }
+    return;
   }
   const size_t n = link::Encode(t, telemetry_sequence_++, reply_, sizeof reply_);
   SendContent(reply_, n);

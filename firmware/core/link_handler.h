@@ -4,9 +4,12 @@
 //
 // Scheduling (one Poll() per main-loop turn): first every UART byte already received is
 // decoded and each complete request executed and answered; then at most one telemetry sample
-// (all fitted chips) is taken if one is due. A request therefore waits at most one telemetry
-// sample (0.42 ms of bus reads per chip, measured in simavr) and is never starved; telemetry never
-// bursts to catch up (a missed slot is skipped and counted), so requests cannot starve it either.
+// (all fitted chips) is taken if one is due. A request that arrives during the sample is
+// served between two of its register reads, so it waits at most one register read (a sample
+// is 0.42 ms of bus reads per chip, measured in simavr) and its reply goes out before the
+// telemetry frame; a hello, chip reset or telemetry control served there drops the sample.
+// Telemetry never bursts to catch up (a missed slot is skipped and counted), so requests cannot
+// starve it either.
 //
 // Freestanding C++14 (avr-g++ 5.4): all buffers are members, no heap.
 #pragma once
@@ -68,6 +71,11 @@ class LinkHandler {
                                  uint8_t* reply,
                                  size_t capacity);
   size_t EncodeHello(uint8_t sequence, uint8_t* reply, size_t capacity) const;
+  /// Drains the UART into the decoder, executing every complete request (at most one
+  /// worst-case frame's worth of bytes per call).
+  void ServeRequests();
+  /// ServeRequests() between two register reads of a telemetry sample (see the .cpp).
+  void ServeDuringSample();
   void MaybeSendTelemetry(uint32_t now_us);
   void ReadSample(uint8_t chip, protocol::link::ChipSample* sample);
   void SendContent(const uint8_t* content, size_t size);
@@ -90,6 +98,8 @@ class LinkHandler {
   uint32_t telemetry_next_us_ = 0;
   uint8_t telemetry_sequence_ = 0;
   uint16_t sample_counter_[protocol::link::kMaxChips] = {};
+  bool sampling_ = false;        // inside MaybeSendTelemetry's register reads
+  bool sample_spoiled_ = false;  // a request served during the sample invalidated it
 };
 
 }  // namespace firmware

@@ -319,6 +319,44 @@ TEST_F(TelemetryTest, RequestPendingWhenTelemetryDue_IsAnsweredFirst) {
   EXPECT_EQ(sent[1].substr(0, 5), "01 C0");
 }
 
+TEST_F(TelemetryTest, RequestArrivingDuringSample_IsServedBetweenTwoRegisterReads) {
+  ScriptOneSample();
+  hal_.now_us = 0;
+  ExchangeContents(Framed("01 04 05 01 00 64"));
+  hal_.ClearEvents();
+  // The next sample's RDRP, then the request's RDRP, then the rest of the sample.
+  ScriptSample(0, "00 00 7E 00");
+  ScriptSample(0, "00 01 E2 40");
+  ScriptSample(0, "00 00 10 00 FF FF 05 00");
+  hal_.now_us = 10000;
+  hal_.uart_rx_from_us = 10003;  // the request is through while the sample reads RDRP
+  const auto sent = ExchangeContents(FromHex("7E 01 02 02 00 10 0A 32 3C D5 7E"));
+  ASSERT_EQ(sent.size(), 2u);
+  EXPECT_EQ(sent[0], "01 82 02 00 00 01 E2 40");  // the reply before the telemetry frame
+  EXPECT_EQ(sent[1].substr(0, 5), "01 C0");
+  EXPECT_EQ(sent[1].substr(36, 11), "00 00 7E 00");  // the sample's own RDRP
+  EXPECT_EQ(hal_.Trace(false),
+            "0:C 0A 0:R 00 0:R 00 0:R 7E 0:R 00 "  // sample: RDRP
+            "0:C 0A 0:R 00 0:R 01 0:R E2 0:R 40 "  // the request
+            "0:C 08 0:R 00 0:R 00 0:R 10 0:R 00 0:C 0B 0:R FF 0:R FF 0:C 0C 0:R 05 0:R 00");
+  EXPECT_EQ(hal_.Finalize(), std::vector<std::string>{});
+}
+
+TEST_F(TelemetryTest, HelloDuringSample_DropsTheSample) {
+  ScriptOneSample();
+  hal_.now_us = 0;
+  ExchangeContents(Framed("01 04 05 01 00 64"));
+  ScriptSample(0, "00 00 7E 00");  // read before the hello is through; the rest is not read
+  hal_.now_us = 10000;
+  hal_.uart_rx_from_us = 10003;
+  const auto sent = ExchangeContents(Framed("01 01 07"));
+  ASSERT_EQ(sent.size(), 1u);
+  EXPECT_EQ(sent[0].substr(0, 8), "01 81 07");  // the hello reply, no telemetry frame
+  EXPECT_FALSE(handler_.telemetry_enabled());
+  EXPECT_EQ(handler_.stats().telemetry_sent, 1u);
+  EXPECT_EQ(hal_.Finalize(), std::vector<std::string>{});
+}
+
 TEST_F(TelemetryTest, Disable_StopsSamples) {
   ScriptOneSample();
   hal_.now_us = 0;
