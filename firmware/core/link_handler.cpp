@@ -38,6 +38,9 @@ LinkHandler::LinkHandler(Hal& hal, Lm629Bus& bus, const DeviceConfig& config)
   if (config_.chip_count < 1 || config_.chip_count > link::kMaxChips) {
     config_.chip_count = 1;
   }
+  // Three byte times (8N1): a gap that long inside a frame means the sender paused or the bytes
+  // were noise, so telemetry stops waiting for the rest. 30 µs at 1 Mbaud, 260 µs at 115200.
+  rx_gap_limit_us_ = config_.uart_baud >= 1000 ? 30000000UL / config_.uart_baud + 1 : 30000;
 }
 
 void LinkHandler::Start() {
@@ -54,6 +57,7 @@ void LinkHandler::Poll() {
 void LinkHandler::ServeRequests() {
   uint8_t byte = 0;
   for (size_t i = 0; i < kMaxRxBytesPerPoll && hal_.UartRead(&byte); ++i) {
+    last_rx_us_ = hal_.NowUs();
     switch (decoder_.Process(byte)) {
       case link::DecodeStatus::kNeedMore:
         break;
@@ -117,6 +121,7 @@ size_t LinkHandler::Execute(const link::MessageView& v, uint8_t* reply, size_t c
   if (v.header.type == link::MessageType::kHelloRequest) {
     telemetry_enabled_ = false;  // a new host session starts quiet
     sample_spoiled_ = sampling_;
+    telemetry_pending_size_ = 0;
     return EncodeHello(v.header.sequence, reply, capacity);
   }
   if (v.header.version != link::kProtocolVersion) {
@@ -237,6 +242,7 @@ size_t LinkHandler::ExecuteTelemetryControl(const link::MessageView& v,
   }
   const bool was_enabled = telemetry_enabled_;
   sample_spoiled_ = sampling_;  // the host asked for a new schedule: the next sample starts it
+  telemetry_pending_size_ = 0;
   telemetry_enabled_ = rq.enabled;
   telemetry_rate_hz_ = rq.rate_hz;
   // Rounded to the nearest microsecond: 1 kHz -> 1000 µs, 3 Hz -> 333333 µs.
@@ -289,8 +295,25 @@ void LinkHandler::ReadSample(uint8_t chip, link::ChipSample* s) {
   s->status = status;
 }
 
+bool LinkHandler::RequestArriving(uint32_t now_us) const {
+  return decoder_.in_frame() && now_us - last_rx_us_ < rx_gap_limit_us_;
+}
+
+// Telemetry gives way to a request that is coming in: neither a sample (0.42 ms of bus reads
+// per chip) nor a telemetry frame (29 bytes for one chip: 0.29 ms of the line at 1 Mbaud) is
+// started while its bytes arrive, so its reply is not queued behind them; the frame of a sample
+// already taken waits in telemetry_content_ until the reply is out. The wait is bounded: a
+// request frame is at most kMaxEncodedFrameSize bytes, and a gap of three byte times ends it.
 void LinkHandler::MaybeSendTelemetry(uint32_t now_us) {
-  if (!telemetry_enabled_ || static_cast<int32_t>(now_us - telemetry_next_us_) < 0) {
+  if (telemetry_pending_size_ > 0) {
+    if (!RequestArriving(now_us)) {
+      SendContent(telemetry_content_, telemetry_pending_size_);
+      telemetry_pending_size_ = 0;
+    }
+    return;
+  }
+  if (!telemetry_enabled_ || static_cast<int32_t>(now_us - telemetry_next_us_) < 0 ||
+      RequestArriving(now_us)) {
     return;
   }
   link::Telemetry t;
@@ -314,8 +337,13 @@ void LinkHandler::MaybeSendTelemetry(uint32_t now_us) {
     }
     return;
   }
-  const size_t n = link::Encode(t, telemetry_sequence_++, reply_, sizeof reply_);
-  SendContent(reply_, n);
+  const size_t n =
+      link::Encode(t, telemetry_sequence_++, telemetry_content_, sizeof telemetry_content_);
+  if (RequestArriving(hal_.NowUs())) {
+    telemetry_pending_size_ = n;  // sent once the request's reply is out (next Poll)
+  } else {
+    SendContent(telemetry_content_, n);
+  }
   ++stats_.telemetry_sent;
   telemetry_next_us_ += telemetry_period_us_;
   if (static_cast<int32_t>(now_us - telemetry_next_us_) >= 0) {

@@ -8,6 +8,8 @@
 // served between two of its register reads, so it waits at most one register read (a sample
 // is 0.42 ms of bus reads per chip, measured in simavr) and its reply goes out before the
 // telemetry frame; a hello, chip reset or telemetry control served there drops the sample.
+// Neither a sample nor a telemetry frame starts while a request frame is arriving (its reply
+// would queue behind them); a taken sample's frame then waits until the reply is out.
 // Telemetry never bursts to catch up (a missed slot is skipped and counted), so requests cannot
 // starve it either.
 //
@@ -76,6 +78,8 @@ class LinkHandler {
   void ServeRequests();
   /// ServeRequests() between two register reads of a telemetry sample (see the .cpp).
   void ServeDuringSample();
+  /// A request frame is being received (begun, not ended, last byte within rx_gap_limit_us_).
+  bool RequestArriving(uint32_t now_us) const;
   void MaybeSendTelemetry(uint32_t now_us);
   void ReadSample(uint8_t chip, protocol::link::ChipSample* sample);
   void SendContent(const uint8_t* content, size_t size);
@@ -98,6 +102,10 @@ class LinkHandler {
   uint32_t telemetry_next_us_ = 0;
   uint8_t telemetry_sequence_ = 0;
   uint16_t sample_counter_[protocol::link::kMaxChips] = {};
+  uint8_t telemetry_content_[protocol::link::kMaxContentSize];
+  size_t telemetry_pending_size_ = 0;  // a taken sample's frame waiting for a reply to go first
+  uint32_t last_rx_us_ = 0;
+  uint32_t rx_gap_limit_us_ = 30;
   bool sampling_ = false;        // inside MaybeSendTelemetry's register reads
   bool sample_spoiled_ = false;  // a request served during the sample invalidated it
 };

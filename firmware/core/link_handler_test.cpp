@@ -357,6 +357,71 @@ TEST_F(TelemetryTest, HelloDuringSample_DropsTheSample) {
   EXPECT_EQ(hal_.Finalize(), std::vector<std::string>{});
 }
 
+TEST_F(TelemetryTest, RequestArrivingWhenTelemetryDue_SampleWaitsForItsReply) {
+  ScriptOneSample();
+  hal_.now_us = 0;
+  ExchangeContents(Framed("01 04 05 01 00 64"));
+  hal_.ClearEvents();
+  hal_.now_us = 10000;  // telemetry due, and the first 5 bytes of an RDRP request are in
+  EXPECT_TRUE(ExchangeContents(FromHex("7E 01 02 02 00")).empty());
+  EXPECT_EQ(hal_.Trace(false), "");  // no sample started
+  ScriptSample(0, "00 01 E2 40");    // the request's RDRP
+  ScriptOneSample();                 // then the sample's reads
+  hal_.now_us = 10005;
+  const auto sent = ExchangeContents(FromHex("10 0A 32 3C D5 7E"));
+  ASSERT_EQ(sent.size(), 2u);
+  EXPECT_EQ(sent[0], "01 82 02 00 00 01 E2 40");
+  EXPECT_EQ(sent[1].substr(0, 5), "01 C0");
+  EXPECT_EQ(hal_.Finalize(), std::vector<std::string>{});
+}
+
+TEST_F(TelemetryTest, StalePartialFrame_HoldsTelemetryForThreeByteTimesOnly) {
+  ScriptOneSample();
+  ScriptOneSample();
+  hal_.now_us = 0;
+  ExchangeContents(Framed("01 04 05 01 00 64"));
+  hal_.now_us = 10000;
+  EXPECT_TRUE(ExchangeContents(FromHex("7E 01 02")).empty());  // noise, or a sender that paused
+  hal_.now_us = 10000 + 31;                                    // 3 byte times at 1 Mbaud = 30 µs
+  const auto sent = ExchangeContents({});
+  ASSERT_EQ(sent.size(), 1u);
+  EXPECT_EQ(sent[0].substr(0, 5), "01 C0");
+}
+
+TEST(LinkHandler, RequestStartsArrivingDuringSample_TelemetryFrameWaitsForTheReply) {
+  FakeHal hal;
+  PinLm629Bus<FakeHal> bus(hal);
+  DeviceConfig config;
+  config.uart_baud = 115200;  // three byte times = 261 µs: the sample's fake time stays inside
+  LinkHandler handler(hal, bus, config);
+  handler.Start();
+  auto push = [&](const std::string& hex) {
+    for (uint8_t b : FromHex(hex))
+      hal.chip[0].read_bytes.push_back(b);
+  };
+  auto poll = [&](const std::vector<uint8_t>& wire) {
+    hal.Feed(wire);
+    handler.Poll();
+    auto out = SentContents(hal.uart_tx);
+    hal.uart_tx.clear();
+    return out;
+  };
+  push("00 00 7E 00 00 00 10 00 FF FF 05 00");
+  poll(Framed("01 04 05 01 00 64"));            // enable 100 Hz; first sample at once
+  push("00 00 7E 00 00 00 10 00 FF FF 05 00");  // the next sample
+  push("00 01 E2 40");                          // the request's RDRP
+  hal.now_us = 10000;
+  hal.uart_rx_from_us = 10003;  // the request's first half arrives while the sample reads
+  EXPECT_TRUE(poll(FromHex("7E 01 02 02 00")).empty());  // sample taken, its frame held
+  hal.uart_rx_from_us = 0;
+  const auto sent = poll(FromHex("10 0A 32 3C D5 7E"));
+  ASSERT_EQ(sent.size(), 2u);
+  EXPECT_EQ(sent[0], "01 82 02 00 00 01 E2 40");  // the reply first
+  EXPECT_EQ(sent[1].substr(0, 5), "01 C0");       // then the held telemetry frame
+  EXPECT_EQ(sent[1].substr(36, 11), "00 00 7E 00");
+  EXPECT_EQ(hal.Finalize(), std::vector<std::string>{});
+}
+
 TEST_F(TelemetryTest, Disable_StopsSamples) {
   ScriptOneSample();
   hal_.now_us = 0;

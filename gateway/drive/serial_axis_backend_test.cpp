@@ -333,7 +333,9 @@ TEST(SerialAxisBackend, ResetBatch_SplitAtWaitReset_PassesResetCheck) {
   RecordProperty("reset_batch_us", static_cast<int>(took_us));
   RecordProperty("reset_batch_transactions", static_cast<int>(transactions));
   EXPECT_LT(took_us, 5000);       // measured 2,900 us
-  EXPECT_EQ(transactions, 8u);    // RESET, reset-complete polls, RSTI, not-busy polls
+  // RESET, reset-complete polls, RSTI, not-busy polls (9 since requests go before telemetry
+  // in the firmware: the polls come faster, so one more falls inside the chip's reset).
+  EXPECT_EQ(transactions, 9u);
   ASSERT_EQ((*got)->size(), 1u);  // the status read at the end of MakeResetBatch
   EXPECT_THAT(lm629::CheckResetReply((*got)->bytes()), IsOk());
   EXPECT_EQ(rig.hub().backend(0).pending(), 0u);
@@ -391,10 +393,11 @@ TEST(SerialDrive, PowerUp_ChipInitOverLink_BothNodesSwitchOnDisabled) {
   ASSERT_TRUE(rig.switch_on_disabled_at().has_value());
   EXPECT_EQ(*rig.ready_at() - kT0, microseconds(700));   // boot hello, hello, reply at 1 Mbd
   EXPECT_EQ(*rig.init_submitted_at(), *rig.ready_at());  // same pump step (was +500 ms)
-  // The RESET check, MSKI, LPES, LFIL+UDF and RSTI over the link: Switch On Disabled 7.7 ms
-  // after the hello reply (chip 0; chip 1's batches share the line: both done at 12.2 ms).
-  EXPECT_EQ(*rig.switch_on_disabled_at() - *rig.ready_at(), microseconds(7700));
-  EXPECT_EQ(rig.init_done_at() - kT0, microseconds(12200));
+  // The RESET check, MSKI, LPES, LFIL+UDF and RSTI over the link: Switch On Disabled 7.5 ms
+  // after the hello reply (chip 0; chip 1's batches share the line: both done at 10.6 ms;
+  // 7.7 and 12.2 ms before the firmware let requests go before telemetry samples and frames).
+  EXPECT_EQ(*rig.switch_on_disabled_at() - *rig.ready_at(), microseconds(7500));
+  EXPECT_EQ(rig.init_done_at() - kT0, microseconds(10600));
   for (uint8_t chip = 0; chip < 2; ++chip) {
     EXPECT_TRUE(rig.drive(chip).chip_initialized()) << int(chip);
     EXPECT_EQ(rig.Statusword(chip + 1), 0x0240) << int(chip);

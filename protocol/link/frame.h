@@ -84,6 +84,10 @@ class Decoder {
   /// Drops any partial frame and waits for a flag again, as after construction.
   void Reset();
 
+  /// True while a frame has begun (bytes after its opening flag) and not ended yet: a request
+  /// is coming in. Noise on an idle line also opens one, so callers bound how long they wait.
+  bool in_frame() const { return state_ != State::kInterFrame && size_ > 0; }
+
  private:
   enum class State : uint8_t { kInterFrame, kFrame, kEscape };
 
