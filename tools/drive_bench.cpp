@@ -24,9 +24,12 @@
 
 #include "gateway/socketcan_bus.h"
 #include "protocol/can_frame.h"
+#include "tests/support/can_text.h"
 #include "tests/support/subprocess.h"
 
 namespace {
+
+using tvs::testsupport::LeHex;
 
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
@@ -200,16 +203,6 @@ void SyncToTpdo(int requests) {
   std::printf("| max | %.0f us | %.0f us | |\n", t.max_us, e.max_us);
   std::printf("SYNCs without TPDO1 within 2 s: %d\n\n", lost);
   std::fflush(stdout);
-}
-
-std::string LeHex(uint32_t value, int bytes) {
-  std::string out;
-  char b[3];
-  for (int i = 0; i < bytes; ++i) {
-    std::snprintf(b, sizeof b, "%02X", static_cast<unsigned>((value >> (8 * i)) & 0xFF));
-    out += b;
-  }
-  return out;
 }
 
 // (b) RPDO2 new set-point -> statusword bit 12 through lm629-sim at 1 Mbaud.

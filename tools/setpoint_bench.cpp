@@ -63,9 +63,12 @@
 #include "protocol/canopen/node.h"
 #include "protocol/link/frame.h"
 #include "protocol/link/messages.h"
+#include "tests/support/can_text.h"
 #include "tests/support/subprocess.h"
 
 namespace {
+
+using tvs::testsupport::LeHex;
 
 using namespace tvs::gateway;
 using Clock = std::chrono::steady_clock;
@@ -103,16 +106,6 @@ CanFrame Frame(const std::string& text) {
   if (!f)
     Die("bad frame " + text);
   return f.value();
-}
-
-std::string LeHex(uint32_t value, int bytes) {
-  std::string out;
-  char b[3];
-  for (int i = 0; i < bytes; ++i) {
-    std::snprintf(b, sizeof b, "%02X", static_cast<unsigned>((value >> (8 * i)) & 0xFF));
-    out += b;
-  }
-  return out;
 }
 
 // What one timed set-point went through (all times steady_clock).

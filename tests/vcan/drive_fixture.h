@@ -17,6 +17,7 @@
 #include <thread>
 #include <vector>
 
+#include "tests/support/can_text.h"
 #include "tests/support/subprocess.h"
 #include "tests/support/vcan.h"
 
@@ -26,24 +27,8 @@ using namespace std::chrono_literals;
 
 inline constexpr char kIface[] = "vcan0";
 
-/// "E8030000" for 1000 with `bytes` = 4: the little-endian hex of a CANopen value.
-inline std::string LeHex(uint32_t value, int bytes) {
-  std::string out;
-  char b[3];
-  for (int i = 0; i < bytes; ++i) {
-    std::snprintf(b, sizeof b, "%02X", static_cast<unsigned>((value >> (8 * i)) & 0xFF));
-    out += b;
-  }
-  return out;
-}
-
-/// Little-endian value of the hex digits text[pos .. pos + 2*bytes).
-inline uint32_t ParseLe(const std::string& text, size_t pos, int bytes) {
-  uint32_t v = 0;
-  for (int i = bytes - 1; i >= 0; --i)
-    v = (v << 8) | static_cast<uint32_t>(std::stoul(text.substr(pos + 2 * i, 2), nullptr, 16));
-  return v;
-}
+using testsupport::LeHex;
+using testsupport::ParseLe;
 
 /// "2B4060000F000000" style SDO request data (without "601#") for an expedited download of
 /// `bytes` (1, 2, 4) to index:sub.
