@@ -124,8 +124,8 @@ void Lm629Chip::Advance(int64_t ns) {
   AdvanceClocks(scaled / kNsPerSecond);
 }
 
-// AdvanceClocks(next_sample_clock_ - clock_) with its loop unrolled: exactly one boundary.
-void Lm629Chip::Step() {
+// One sample boundary: the clock jumps to it, a finished reset ends, the sample runs.
+[[gnu::always_inline]] inline void Lm629Chip::RunBoundary() {
   clock_ = next_sample_clock_;
   if (resetting_ && clock_ >= reset_done_clock_)
     resetting_ = false;
@@ -134,16 +134,13 @@ void Lm629Chip::Step() {
   next_sample_clock_ += kClocksPerSample;
 }
 
+// AdvanceClocks(next_sample_clock_ - clock_) without its loop: exactly one boundary.
+void Lm629Chip::Step() { RunBoundary(); }
+
 void Lm629Chip::AdvanceClocks(int64_t clocks) {
   const int64_t target = clock_ + clocks;
-  while (next_sample_clock_ <= target) {
-    clock_ = next_sample_clock_;
-    if (resetting_ && clock_ >= reset_done_clock_)
-      resetting_ = false;
-    RunSample();
-    ++samples_;
-    next_sample_clock_ += kClocksPerSample;
-  }
+  while (next_sample_clock_ <= target)
+    RunBoundary();
   clock_ = target;
   if (resetting_ && clock_ >= reset_done_clock_)
     resetting_ = false;

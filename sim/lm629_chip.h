@@ -129,6 +129,7 @@ class Lm629Chip final : public lm629::Lm629Port {
 
   void AdvanceClocks(int64_t clocks);
   void RunSample();
+  void RunBoundary();
   void BeginReset();
   void ApplyResetState();
   void SetBusy();
