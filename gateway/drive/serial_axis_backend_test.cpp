@@ -332,7 +332,7 @@ TEST(SerialAxisBackend, ResetBatch_SplitAtWaitReset_PassesResetCheck) {
   const uint64_t transactions = rig.client().stats().requests - requests_before;
   RecordProperty("reset_batch_us", static_cast<int>(took_us));
   RecordProperty("reset_batch_transactions", static_cast<int>(transactions));
-  EXPECT_LT(took_us, 5000);       // measured 2,900 us
+  EXPECT_LT(took_us, 5000);  // measured 2,900 us
   // RESET, reset-complete polls, RSTI, not-busy polls (9 since requests go before telemetry
   // in the firmware: the polls come faster, so one more falls inside the chip's reset).
   EXPECT_EQ(transactions, 9u);
