@@ -467,6 +467,23 @@ bool BareRoundTrip(Gateway& gw,
   return true;
 }
 
+// Reports a set-point whose handshake broke (with the drive's and the link's state), counts it
+// lost; returns false for SetPoint().
+bool Lost(Gateway& gw, int32_t target, const char* what, Samples* s) {
+  const LinkStats& ls = gw.serial().client().stats();
+  std::fprintf(stderr,
+               "setpoint-bench: target %d: %s (statusword 0x%04X, error code 0x%04X; link "
+               "retries %llu, timeouts %llu)\n",
+               target,
+               what,
+               gw.statusword(),
+               gw.node().od().Get<uint16_t>(0x603F, 0),
+               static_cast<unsigned long long>(ls.retries),
+               static_cast<unsigned long long>(ls.timeouts));
+  ++s->lost;
+  return false;
+}
+
 // One timed set-point to `target` (0x607A, counts); false if the handshake broke.
 bool SetPoint(Gateway& gw, int32_t target, bool wait_target_reached, Samples* s) {
   const std::string pos = LeHex(static_cast<uint32_t>(target), 4);
@@ -483,32 +500,11 @@ bool SetPoint(Gateway& gw, int32_t target, bool wait_target_reached, Samples* s)
       gw.PumpUntil([&] { return (gw.statusword() & (1u << 12)) == 0; }, std::chrono::seconds(2));
   s->clear_requests += gw.serial().client().stats().requests - requests_acked;
   if (!acked || !cleared) {
-    const LinkStats& ls = gw.serial().client().stats();
-    std::fprintf(stderr,
-                 "setpoint-bench: target %d: %s (statusword 0x%04X, error code 0x%04X; link "
-                 "retries %llu, timeouts %llu)\n",
-                 target,
-                 acked ? "bit 12 did not clear" : "no bit 12 within 2 s",
-                 gw.statusword(),
-                 gw.node().od().Get<uint16_t>(0x603F, 0),
-                 static_cast<unsigned long long>(ls.retries),
-                 static_cast<unsigned long long>(ls.timeouts));
-    ++s->lost;
-    return false;
+    return Lost(gw, target, acked ? "bit 12 did not clear" : "no bit 12 within 2 s", s);
   }
   if (wait_target_reached &&
       !gw.PumpUntil([&] { return (gw.statusword() & (1u << 10)) != 0; }, std::chrono::seconds(5))) {
-    const LinkStats& ls = gw.serial().client().stats();
-    std::fprintf(stderr,
-                 "setpoint-bench: target %d not reached (statusword 0x%04X, error code 0x%04X; "
-                 "link retries %llu, timeouts %llu)\n",
-                 target,
-                 gw.statusword(),
-                 gw.node().od().Get<uint16_t>(0x603F, 0),
-                 static_cast<unsigned long long>(ls.retries),
-                 static_cast<unsigned long long>(ls.timeouts));
-    ++s->lost;
-    return false;
+    return Lost(gw, target, "not reached", s);
   }
   s->total.push_back(Us(*p.ack - p.inject));
   s->link_requests += requests_acked - p.requests0;
