@@ -26,7 +26,7 @@ endif()
 
 # Benchmark: round-trip latency and telemetry rate through lm629-sim (docs/benchmarks.md).
 add_executable(link-bench ${PROJECT_SOURCE_DIR}/tools/link_bench.cpp)
-target_link_libraries(link-bench PRIVATE gw_link_client)
+target_link_libraries(link-bench PRIVATE gw_link_client gw_sim_pty)
 if(TARGET lm629-sim)
   add_dependencies(link-bench lm629-sim)
 endif()

@@ -142,21 +142,7 @@ int RunPtyMode(int argc, char** argv) {
   return RunPtyMode(*options);
 }
 
-namespace {
-
-constexpr int64_t kNsPerMs = 1'000'000;
-/// Host->device bytes taken from the pty ahead of the simulated wire. Bounded so a flooding host
-/// meets back-pressure in the kernel's pty buffer (as a real UART's would) instead of an
-/// unbounded queue here; 64 bytes is 0.64 ms at 1 Mbaud, less than one tick.
-constexpr size_t kMaxHostBacklogBytes = 64;
-/// An LM629 command byte the datasheet does not define: executing it latches the command-error
-/// flag (status bit 1), as gateway/drive/sim_axis_backend.cpp's InjectCommandError does.
-constexpr uint8_t kUndefinedCommand = 0x3F;
-
-// Asks for a short EEVDF slice (sched_attr.sched_runtime of a SCHED_OTHER task, Linux >= 6.12;
-// no privilege needed): a task with a shorter slice gets an earlier virtual deadline when it
-// wakes, so it preempts a compiler instead of waiting for the compiler's slice to end. The
-// struct is declared here because glibc < 2.41 has no sched_setattr wrapper.
+// The struct is declared here because glibc < 2.41 has no sched_setattr wrapper.
 bool RequestSchedulerSlice(int64_t slice_us) {
   struct {
     uint32_t size;
@@ -173,6 +159,17 @@ bool RequestSchedulerSlice(int64_t slice_us) {
   attr.sched_runtime = static_cast<uint64_t>(slice_us) * 1000;
   return syscall(SYS_sched_setattr, 0, &attr, 0) == 0;
 }
+
+namespace {
+
+constexpr int64_t kNsPerMs = 1'000'000;
+/// Host->device bytes taken from the pty ahead of the simulated wire. Bounded so a flooding host
+/// meets back-pressure in the kernel's pty buffer (as a real UART's would) instead of an
+/// unbounded queue here; 64 bytes is 0.64 ms at 1 Mbaud, less than one tick.
+constexpr size_t kMaxHostBacklogBytes = 64;
+/// An LM629 command byte the datasheet does not define: executing it latches the command-error
+/// flag (status bit 1), as gateway/drive/sim_axis_backend.cpp's InjectCommandError does.
+constexpr uint8_t kUndefinedCommand = 0x3F;
 
 int64_t MonotonicNs() {
   timespec ts{};

@@ -94,4 +94,10 @@ int RunPtyMode(int argc, char** argv);
 /// RunPtyMode after parsing.
 int RunPtyMode(const PtyOptions& options);
 
+/// Asks the kernel for a `slice_us` EEVDF slice for the calling thread (sched_attr.sched_runtime
+/// of a SCHED_OTHER task, Linux >= 6.12, no privilege needed; 0 restores the default): a task
+/// with a shorter slice gets an earlier virtual deadline when it wakes, so it preempts a CPU-bound
+/// task instead of waiting for that task's slice to end. False (errno set) if refused.
+bool RequestSchedulerSlice(int64_t slice_us);
+
 }  // namespace tvs::sim

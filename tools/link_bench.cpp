@@ -43,6 +43,7 @@
 #include "gateway/posix_serial_port.h"
 #include "gateway/serial_link.h"
 #include "lm629/operations.h"
+#include "sim/pty_mode.h"
 
 namespace {
 
@@ -90,23 +91,9 @@ struct Figures {
   bool failed = false;
 };
 
-// sched_attr.sched_runtime of a SCHED_OTHER task is its EEVDF slice (Linux >= 6.12; 0 restores
-// the default). Declared here: glibc < 2.41 has no sched_setattr wrapper.
+// This process's EEVDF slice (tvs::sim::RequestSchedulerSlice; 0 restores the default).
 void SetSlice(int64_t slice_us) {
-  struct {
-    uint32_t size;
-    uint32_t sched_policy;
-    uint64_t sched_flags;
-    int32_t sched_nice;
-    uint32_t sched_priority;
-    uint64_t sched_runtime;
-    uint64_t sched_deadline;
-    uint64_t sched_period;
-  } attr{};
-  attr.size = sizeof attr;
-  attr.sched_policy = SCHED_OTHER;
-  attr.sched_runtime = static_cast<uint64_t>(slice_us) * 1000;
-  if (syscall(SYS_sched_setattr, 0, &attr, 0) != 0)
+  if (!tvs::sim::RequestSchedulerSlice(slice_us))
     std::perror("link-bench: sched_setattr");
 }
 
