@@ -1,8 +1,11 @@
 # sim/link.cmake (included from sim/CMakeLists.txt; owner: simlink): the simulated Arduino (the
 # real firmware core over the simulated axes, pure) and the pty mode of lm629-sim (Linux I/O
 # shell around it). docs/simulator.md "The simulated Arduino and the pty".
+# Threads: Params::pause_mid_turn runs the firmware on a worker thread (a coroutine: std::thread
+# and two std::binary_semaphore, no third-party fiber library; ucontext would confuse ASan).
+find_package(Threads REQUIRED)
 add_library(gw_sim_arduino STATIC sim_arduino.cpp)
-target_link_libraries(gw_sim_arduino PUBLIC gw_firmware_core gw_sim_axis gw_link)
+target_link_libraries(gw_sim_arduino PUBLIC gw_firmware_core gw_sim_axis gw_link Threads::Threads)
 target_compile_options(gw_sim_arduino PRIVATE -fno-exceptions)
 
 # The pty shell: posix_openpt, timerfd, signalfd, poll. CLI11 parses the options (exceptions are

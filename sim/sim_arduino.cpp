@@ -1,5 +1,8 @@
 #include "sim/sim_arduino.h"
 
+#include <pthread.h>
+#include <signal.h>
+
 #include <algorithm>
 
 #include "protocol/result.h"
@@ -29,6 +32,9 @@ void SimHal::DoWriteDataBus(uint8_t value) {
 
 uint8_t SimHal::DoReadDataBus() {
   arduino_.Charge(arduino_.params_.pin_op_ns);
+  if (arduino_.dead()) {
+    return 0x00;  // not busy: no busy-wait may spin on a dead board's frozen clock
+  }
   // The chip drives D0-D7 only while /RD is low and it is selected; otherwise the inputs float
   // (read as FFh: the AVR port has its pull-ups on while it is an input, docs/firmware.md).
   if (!rd_ && !data_out_ && Selected() != nullptr) {
@@ -46,7 +52,7 @@ void SimHal::DoSetRdPin(bool high) {
   arduino_.Charge(arduino_.params_.pin_op_ns);
   const bool falling = rd_ && !high;
   rd_ = high;
-  if (falling) {
+  if (falling && !arduino_.dead()) {
     if (SimAxis* axis = Selected()) {
       arduino_.SyncAxes();
       bus_in_ = ps_ ? axis->chip().ReadDataByte() : axis->chip().ReadStatusByte();
@@ -58,7 +64,7 @@ void SimHal::DoSetWrPin(bool high) {
   arduino_.Charge(arduino_.params_.pin_op_ns);
   const bool rising = !wr_ && high;
   wr_ = high;
-  if (rising && data_out_) {
+  if (rising && data_out_ && !arduino_.dead()) {
     if (SimAxis* axis = Selected()) {
       arduino_.SyncAxes();
       if (ps_) {
@@ -80,7 +86,7 @@ void SimHal::DoSetRstPin(uint8_t chip, bool high) {
   arduino_.Charge(arduino_.params_.pin_op_ns);
   const bool released = !rst_[chip] && high;
   rst_[chip] = high;
-  if (released && chip < arduino_.chip_count()) {
+  if (released && chip < arduino_.chip_count() && !arduino_.dead()) {
     arduino_.SyncAxes();
     arduino_.axis(chip).chip().HardwareReset();
   }
@@ -164,12 +170,31 @@ SimArduino::SimArduino(const Params& params)
   if (params_.boot_ns <= 0) {
     Boot();
   }
+  if (params_.pause_mid_turn) {
+    // Started here, not at the first AdvanceTo(): a real-time caller can then set the
+    // scheduling of every thread of its process once it is constructed (setpoint-bench --fifo).
+    // With every signal blocked (a new thread inherits the mask): signals belong to the
+    // caller's thread (lm629-sim reads them from a signalfd), never to the firmware's.
+    sigset_t all;
+    sigset_t old;
+    sigfillset(&all);
+    pthread_sigmask(SIG_BLOCK, &all, &old);
+    worker_ = std::thread([this] { WorkerMain(); });
+    pthread_sigmask(SIG_SETMASK, &old, nullptr);
+  }
 }
 
-SimArduino::~SimArduino() = default;
+SimArduino::~SimArduino() {
+  if (worker_.joinable()) {
+    EndPausedTurn();
+    worker_exit_ = true;
+    to_worker_.release();
+    worker_.join();
+  }
+}
 
 void SimArduino::Charge(int64_t ns) {
-  if (ns <= 0) {
+  if (ns <= 0 || dead_turn_) {
     return;
   }
   now_ns_ += ns;
@@ -199,6 +224,7 @@ void SimArduino::Boot() {
 
 void SimArduino::Reset() {
   ++stats_.resets;
+  EndPausedTurn();
   handler_.reset();
   stats_.bytes_lost_in_reset += rx_.size();
   rx_.clear();
@@ -220,14 +246,53 @@ const firmware::LinkStats* SimArduino::link_stats() const {
 }
 
 void SimArduino::AdvanceTo(int64_t time_ns) {
-  while (now_ns_ < time_ns) {
+  if (!params_.pause_mid_turn) {
+    target_ns_ = time_ns;
+    RunTurns();
+    SyncAxes();
+    return;
+  }
+  if (paused() ? time_ns < paused_at_ns_ : now_ns_ >= time_ns) {
+    return;  // nothing to run: no hand-over
+  }
+  target_ns_ = time_ns;
+  to_worker_.release();
+  to_caller_.acquire();
+}
+
+void SimArduino::WorkerMain() {
+  to_worker_.acquire();
+  while (!worker_exit_) {
+    RunTurns();
+    SyncAxes();
+    to_caller_.release();
+    to_worker_.acquire();
+  }
+}
+
+// The worker is waiting inside a paused turn's UART read: let it finish the turn dead (see
+// Reset()) and come back to WorkerMain's wait, outside the firmware.
+void SimArduino::EndPausedTurn() {
+  if (!paused()) {
+    return;
+  }
+  dead_turn_ = true;
+  to_worker_.release();
+  to_caller_.acquire();
+  dead_turn_ = false;
+}
+
+// Reads target_ns_ at every turn: a paused turn resumed by a later AdvanceTo() goes on to that
+// call's target.
+void SimArduino::RunTurns() {
+  while (now_ns_ < target_ns_ && !dead_turn_) {
     if (!handler_.has_value()) {
       if (now_ns_ >= boot_done_ns_) {
         Boot();
         continue;
       }
       // The bootloader owns the UART: what arrives meanwhile is lost.
-      Charge(std::min(time_ns, boot_done_ns_) - now_ns_);
+      Charge(std::min(target_ns_, boot_done_ns_) - now_ns_);
       while (!rx_.empty() && rx_.front().time_ns <= now_ns_) {
         rx_.pop_front();
         ++stats_.bytes_lost_in_reset;
@@ -239,14 +304,13 @@ void SimArduino::AdvanceTo(int64_t time_ns) {
     Charge(params_.loop_ns);
     if (!handler_->telemetry_enabled()) {
       // Idle until the next byte's stop bit (or the target): nothing else can make Poll() work.
-      int64_t next_ns = time_ns;
+      int64_t next_ns = target_ns_;
       if (!rx_.empty()) {
         next_ns = std::min(next_ns, rx_.front().time_ns);
       }
       Charge(next_ns - now_ns_);
     }
   }
-  SyncAxes();
 }
 
 void SimArduino::HostWrite(const uint8_t* data, size_t size) { HostWriteAt(now_ns_, data, size); }
@@ -261,7 +325,6 @@ void SimArduino::HostWriteAt(int64_t at_ns, const uint8_t* data, size_t size) {
 }
 
 std::vector<uint8_t> SimArduino::TakeHostBytes(int64_t until_ns) {
-  until_ns = std::min(until_ns, now_ns_);
   std::vector<uint8_t> out;
   while (!tx_.empty() && tx_.front().time_ns <= until_ns) {
     out.push_back(tx_.front().byte);
@@ -272,7 +335,19 @@ std::vector<uint8_t> SimArduino::TakeHostBytes(int64_t until_ns) {
 }
 
 bool SimArduino::UartRead(uint8_t* byte) {
-  if (rx_.empty() || rx_.front().time_ns > now_ns_) {
+  if (params_.pause_mid_turn) {
+    // A read past the caller's target: the host may still send bytes that are through by now,
+    // so hand back and wait until AdvanceTo() has come this far (or the turn is cut short).
+    while (now_ns_ > target_ns_ && !dead_turn_) {
+      paused_at_ns_ = now_ns_;
+      ++stats_.pauses;
+      SyncAxes();
+      to_caller_.release();
+      to_worker_.acquire();
+    }
+    paused_at_ns_ = -1;
+  }
+  if (dead_turn_ || rx_.empty() || rx_.front().time_ns > now_ns_) {
     return false;
   }
   *byte = rx_.front().byte;
@@ -281,6 +356,9 @@ bool SimArduino::UartRead(uint8_t* byte) {
 }
 
 void SimArduino::UartWrite(const uint8_t* data, size_t size) {
+  if (dead_turn_) {
+    return;
+  }
   last_uart_write_ns_ = now_ns_;
   for (size_t i = 0; i < size; ++i) {
     // Bytes in the ring = wire backlog / byte time; the AVR's UartWrite spins while it is full.

@@ -15,13 +15,18 @@
 // baud rate; TakeHostBytes() returns those whose stop bit has gone out. The AVR's 256-byte TX
 // ring is modelled: UartWrite() blocks (costs simulated time) while the ring is full.
 //
-// Pure and deterministic: no wall clock, no I/O; the caller drives time with AdvanceTo().
+// Pure and deterministic: no wall clock, no I/O; the caller drives time with AdvanceTo(). With
+// Params::pause_mid_turn the firmware runs on a worker thread so that a loop turn can stop in
+// the middle (a coroutine: exactly one of the caller and the worker runs at a time, handing
+// over through two semaphores), and the results are as deterministic as without it.
 #pragma once
 
 #include <cstdint>
 #include <deque>
 #include <memory>
 #include <optional>
+#include <semaphore>
+#include <thread>
 #include <vector>
 
 #include "firmware/core/hal.h"
@@ -127,6 +132,15 @@ class SimArduino {
     /// After power-up or Reset() the firmware is silent for this long (the Mega bootloader
     /// waits ≈ 1-2 s on the real board); bytes arriving meanwhile are lost. 0 = boots at once.
     int64_t boot_ns = 0;
+    /// AdvanceTo(t) may stop a loop turn at a UART read that lies after t instead of running
+    /// the turn to its end (paused(): the next AdvanceTo past that read resumes it). Such a read
+    /// is the firmware's service between a telemetry sample's register reads, or the next read
+    /// after a request was served. A real-time caller (lm629-sim's pty loop) needs this: a
+    /// sample is 0.42 ms, and bytes the host sends while a whole turn runs ahead of the wall
+    /// clock would otherwise reach the UART only after the turn, so the firmware could not
+    /// serve them mid-sample as the board does (docs/simulator.md "Pausing inside a turn").
+    /// Off: every turn runs to its end (the unit tests' fake clock needs no pause).
+    bool pause_mid_turn = false;
   };
 
   /// Counters over the whole life of the object (not cleared by Reset()).
@@ -136,6 +150,7 @@ class SimArduino {
     uint64_t bytes_lost_in_reset = 0;
     uint64_t resets = 0;  ///< Reset() calls
     uint64_t polls = 0;   ///< LinkHandler::Poll() calls
+    uint64_t pauses = 0;  ///< loop turns stopped at a UART read (Params::pause_mid_turn)
   };
 
   /// Powers up at simulated time 0: the chips start their power-up reset, the firmware boots
@@ -148,8 +163,14 @@ class SimArduino {
   /// Runs the firmware main loop and the axes until now_ns() >= `time_ns`. The last loop turn
   /// may end a little after `time_ns` (by at most one turn plus its bus work); a `time_ns` in
   /// the past does nothing. While the firmware is idle (no UART byte pending, telemetry off)
-  /// time jumps to the next byte arrival, so long quiet spans cost no loop turns.
+  /// time jumps to the next byte arrival, so long quiet spans cost no loop turns. With
+  /// Params::pause_mid_turn the last turn instead stops at its first UART read after
+  /// `time_ns` (paused()), and a later call resumes it there.
   void AdvanceTo(int64_t time_ns);
+  /// A loop turn is stopped at a UART read at simulated time paused_at_ns() (== now_ns()): it
+  /// reads the host bytes whose stop bit has arrived by then once AdvanceTo() reaches it.
+  bool paused() const { return paused_at_ns_ >= 0; }
+  int64_t paused_at_ns() const { return paused_at_ns_; }
 
   /// Host -> device: queues `bytes` on the wire starting now; each arrives 10 bit times after
   /// the previous one.
@@ -165,9 +186,11 @@ class SimArduino {
   size_t host_bytes_pending() const { return rx_.size(); }
   /// Device -> host: every byte whose stop bit has left by now_ns(), in order.
   std::vector<uint8_t> TakeHostBytes() { return TakeHostBytes(now_ns_); }
-  /// The same, but only the bytes whose stop bit has left by min(`until_ns`, now_ns()): the last
+  /// The same by the caller's clock: the bytes whose stop bit has left by `until_ns`. The last
   /// loop turn of AdvanceTo() may end after its target, and a real-time caller must not hand a
-  /// byte over before the wall clock has reached its time.
+  /// byte over before the wall clock has reached its time. `until_ns` may also lie past
+  /// now_ns() (a turn paused before its reply was through): once written, a byte's time on the
+  /// wire is fixed, and only Reset() cuts bytes, those after now_ns().
   std::vector<uint8_t> TakeHostBytes(int64_t until_ns);
   /// Device -> host bytes written by the firmware and not yet taken (in flight or done).
   size_t device_bytes_pending() const { return tx_.size(); }
@@ -180,7 +203,9 @@ class SimArduino {
 
   /// The board resets as if DTR toggled: the firmware restarts (after Params::boot_ns, then
   /// sends its boot hello again); bytes on the wire in either direction are lost. The LM629s
-  /// are NOT reset (docs/firmware.md: a port open must not stop a running axis).
+  /// are NOT reset (docs/firmware.md: a port open must not stop a running axis). A paused turn
+  /// ends at the pause: the rest of it runs on a dead board (no time passes, no pin reaches a
+  /// chip, the UART reads nothing and sends nothing) so the worker can leave the firmware.
   void Reset();
 
   int64_t now_ns() const { return now_ns_; }
@@ -209,6 +234,13 @@ class SimArduino {
   void Charge(int64_t ns);
   void SyncAxes();
   void Boot();
+  // The main loop until now_ns() >= target_ns_ (AdvanceTo's body; on the worker with pausing).
+  void RunTurns();
+  // Params::pause_mid_turn: the worker's body, the hand-over, and the end of a paused turn.
+  void WorkerMain();
+  void EndPausedTurn();
+  // The rest of a paused turn is being cut short by Reset() or the destructor (see Reset()).
+  bool dead() const { return dead_turn_; }
   bool UartRead(uint8_t* byte);
   void UartWrite(const uint8_t* data, size_t size);
 
@@ -228,6 +260,15 @@ class SimArduino {
   int64_t tx_wire_free_ns_ = 0;
   int64_t last_uart_write_ns_ = -1;
   Stats stats_;
+  // Params::pause_mid_turn. The semaphores order every access: the caller touches the members
+  // above only while the worker waits on to_worker_, and the reverse.
+  int64_t target_ns_ = 0;  // the running AdvanceTo's time_ns
+  int64_t paused_at_ns_ = -1;
+  bool dead_turn_ = false;
+  bool worker_exit_ = false;
+  std::binary_semaphore to_worker_{0};
+  std::binary_semaphore to_caller_{0};
+  std::thread worker_;
 };
 
 }  // namespace tvs::sim

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "lm629/commands.h"
@@ -522,6 +524,199 @@ TEST(SimArduino, SameInputs_SameOutputs_Deterministic) {
     return sim.TakeHostBytes();
   };
   EXPECT_EQ(run(), run());
+}
+
+// ---- Params::pause_mid_turn
+
+// A frame from the device and when a real-time caller took its last byte.
+struct Arrival {
+  std::vector<uint8_t> content;
+  int64_t taken_ns;
+};
+
+// lm629-sim's pty loop in miniature: the wall clock advances in 10 µs steps, each step runs
+// the simulation to it and takes the device bytes through by then. `request` enters the wire
+// at `request_ns`, handed over at the first step at or after it and back-dated, as
+// PtyServer::ReadHost does for bytes read while the simulation was ahead.
+std::vector<Arrival> RealTimeRun(SimArduino& sim,
+                                 int64_t request_ns,
+                                 const std::vector<uint8_t>& request,
+                                 int64_t until_ns) {
+  std::vector<Arrival> out;
+  uint8_t buffer[link::kMaxFrameSize];
+  link::Decoder decoder(buffer, sizeof buffer);
+  bool sent = false;
+  for (int64_t wall = sim.now_ns(); wall < until_ns; wall += 10 * kUs) {
+    sim.AdvanceTo(wall);
+    if (!sent && wall >= request_ns) {
+      sim.HostWriteAt(request_ns, request.data(), request.size());
+      sent = true;
+    }
+    for (uint8_t b : sim.TakeHostBytes(wall)) {
+      if (decoder.Process(b) == link::DecodeStatus::kFrame) {
+        out.push_back({{decoder.content(), decoder.content() + decoder.content_size()}, wall});
+      }
+    }
+  }
+  return out;
+}
+
+bool IsTelemetry(const std::vector<uint8_t>& content) {
+  return content[1] == static_cast<uint8_t>(link::MessageType::kTelemetry);
+}
+
+uint32_t DeviceTimeUs(const std::vector<uint8_t>& content) {
+  link::Telemetry t;
+  EXPECT_EQ(link::Decode(View(content), &t), link::CodecStatus::kOk);
+  return t.device_time_us;
+}
+
+// An RDRP request whose first byte enters the wire 60 µs into a telemetry sample (500 Hz):
+// where its reply lands relative to that sample's frame, and how long after the request's
+// last stop bit the reply was taken.
+struct MidSampleResult {
+  bool reply_before_sample_frame = false;
+  int64_t reply_after_request_ns = 0;
+  uint64_t pauses = 0;
+};
+
+MidSampleResult RequestDuringSample(bool pause_mid_turn) {
+  SimArduino::Params p = DefaultParams();
+  p.pause_mid_turn = pause_mid_turn;
+  SimArduino sim(p);
+  BootAndDrain(sim);
+  (void)ResetCheck(sim, 1);
+  EXPECT_FALSE(Exchange(sim, TelemetryControlFrame(2, true, 500)).empty());
+  // Find the schedule: the device time of the last sample started in the next 5 ms.
+  const std::vector<Arrival> warmup = RealTimeRun(sim, -1, {}, sim.now_ns() + 5 * kMs);
+  EXPECT_FALSE(warmup.empty());
+  EXPECT_TRUE(IsTelemetry(warmup.back().content));
+  const int64_t next_sample_ns =
+      (static_cast<int64_t>(DeviceTimeUs(warmup.back().content)) + 2'000) * kUs;
+  uint8_t ops_buf[16];
+  link::OpWriter ops(ops_buf, sizeof ops_buf);
+  ops.WriteCommand(lm629::CommandCode(lm629::Lm629Command::kReadRealPosition));
+  ops.ReadWords(2);
+  const std::vector<uint8_t> request = TransactionFrame(3, 0, ops);
+  const int64_t request_ns = next_sample_ns + 60 * kUs;
+  const int64_t request_through_ns =
+      request_ns + static_cast<int64_t>(request.size()) * sim.byte_time_ns();
+  const std::vector<Arrival> frames = RealTimeRun(sim, request_ns, request, request_ns + 3 * kMs);
+  MidSampleResult r;
+  bool sample_frame_seen = false;
+  for (const Arrival& a : frames) {
+    if (IsTelemetry(a.content)) {
+      sample_frame_seen =
+          sample_frame_seen || DeviceTimeUs(a.content) * kUs >= next_sample_ns - 10 * kUs;
+      continue;
+    }
+    EXPECT_EQ(a.content[2], 3) << "the RDRP reply";
+    r.reply_before_sample_frame = !sample_frame_seen;
+    r.reply_after_request_ns = a.taken_ns - request_through_ns;
+    break;
+  }
+  r.pauses = sim.stats().pauses;
+  return r;
+}
+
+TEST(SimArduino, PauseMidTurn_RequestDuringTelemetrySample_ReplyLeavesBeforeTheSamplesFrame) {
+  // On the board the request's bytes are in the RX ring while the sample's registers are read,
+  // and the firmware serves it between two reads (docs/firmware.md): the reply waits at most
+  // one register read (≈ 0.1 ms) plus the RDRP transaction (0.1 ms) and its 12 bytes (0.12 ms).
+  const MidSampleResult paused = RequestDuringSample(true);
+  EXPECT_TRUE(paused.reply_before_sample_frame);
+  EXPECT_LE(paused.reply_after_request_ns, 400 * kUs);
+  EXPECT_GT(paused.pauses, 0u);
+  // Without pausing, the sample's turn has run to its end before the bytes are handed over, so
+  // the reply follows the rest of the sample and its 29-byte frame: the artefact the pause
+  // removes (docs/benchmarks.md "Set-point latency").
+  const MidSampleResult whole = RequestDuringSample(false);
+  EXPECT_FALSE(whole.reply_before_sample_frame);
+  EXPECT_GE(whole.reply_after_request_ns, 500 * kUs);
+  EXPECT_EQ(whole.pauses, 0u);
+  RecordProperty("paused_reply_us", std::to_string(paused.reply_after_request_ns / kUs));
+  RecordProperty("whole_turn_reply_us", std::to_string(whole.reply_after_request_ns / kUs));
+}
+
+// With no host byte arriving inside a turn, pausing changes nothing: the same bytes at the
+// same times (the caller takes only what is through by its own clock, as the pty loop does).
+TEST(SimArduino, PauseMidTurn_NoBytesInsideTurns_SameOutputsAsWholeTurns) {
+  auto run = [](bool pause) {
+    SimArduino::Params p = DefaultParams();
+    p.pause_mid_turn = pause;
+    SimArduino sim(p);
+    std::vector<std::pair<int64_t, uint8_t>> out;
+    auto step_to = [&](int64_t t) {
+      sim.AdvanceTo(t);
+      for (uint8_t b : sim.TakeHostBytes(t)) {
+        out.emplace_back(t, b);
+      }
+    };
+    const std::vector<uint8_t> control = TelemetryControlFrame(1, true, 1000);
+    step_to(5 * kMs);
+    sim.HostWriteAt(5 * kMs, control.data(), control.size());
+    for (int64_t t = 5 * kMs; t < 25 * kMs; t += 37 * kUs) {
+      step_to(t);
+    }
+    return std::make_pair(out, sim.stats().pauses);
+  };
+  const auto whole = run(false);
+  const auto paused = run(true);
+  EXPECT_EQ(paused.first, whole.first);
+  EXPECT_GT(whole.first.size(), 20u * 29u) << "20 telemetry frames at least";
+  EXPECT_GT(paused.second, 0u) << "samples were paused";
+}
+
+TEST(SimArduino, PauseMidTurn_ResetWhilePaused_RebootsWithHelloChipsUntouched) {
+  SimArduino::Params p = DefaultParams();
+  p.pause_mid_turn = true;
+  SimArduino sim(p);
+  BootAndDrain(sim);
+  (void)ResetCheck(sim, 1);
+  ASSERT_FALSE(Exchange(sim, TelemetryControlFrame(2, true, 1000)).empty());
+  int64_t t = sim.now_ns();
+  for (int i = 0; i < 1000 && !sim.paused(); ++i) {
+    t += 10 * kUs;
+    sim.AdvanceTo(t);
+  }
+  ASSERT_TRUE(sim.paused());
+  (void)sim.TakeHostBytes(t);
+  const int64_t paused_at_ns = sim.paused_at_ns();
+  sim.Reset();
+  EXPECT_FALSE(sim.paused());
+  const int64_t reset_ns = sim.now_ns() - paused_at_ns;
+  sim.AdvanceTo(sim.now_ns() + 1 * kMs);
+  const auto frames = Frames(sim.TakeHostBytes());
+  ASSERT_EQ(frames.size(), 1u) << "nothing of the cut turn, only the boot hello";
+  EXPECT_EQ(ToHex(frames[0]), "01 81 00 01 00 01 00 01 00 7A 12 00 00 7D 00 0F 42 40");
+  uint8_t ops_buf[8];
+  link::OpWriter ops(ops_buf, sizeof ops_buf);
+  ops.ReadStatus();
+  EXPECT_EQ(ToHex(Exchange(sim, TransactionFrame(1, 0, ops))), "01 82 01 00 80")
+      << "the LM629 was neither reset nor left with a command error";
+  // The rest of the cut turn took no time: that Reset() cost only what a Reset() between turns
+  // costs (the new firmware's bus initialisation).
+  sim.AdvanceTo(sim.now_ns() + 1 * kMs);
+  ASSERT_FALSE(sim.paused());
+  const int64_t before_ns = sim.now_ns();
+  sim.Reset();
+  EXPECT_EQ(reset_ns, sim.now_ns() - before_ns);
+}
+
+TEST(SimArduino, PauseMidTurn_DestroyedWhilePaused_WorkerLeavesCleanly) {
+  SimArduino::Params p = DefaultParams();
+  p.pause_mid_turn = true;
+  auto sim = std::make_unique<SimArduino>(p);
+  BootAndDrain(*sim);
+  ASSERT_FALSE(Exchange(*sim, TelemetryControlFrame(1, true, 1000)).empty());
+  int64_t t = sim->now_ns();
+  for (int i = 0; i < 1000 && !sim->paused(); ++i) {
+    t += 10 * kUs;
+    sim->AdvanceTo(t);
+  }
+  ASSERT_TRUE(sim->paused());
+  sim.reset();  // joins the worker (ASan and the test's exit would catch a leak or a hang)
+  SUCCEED();
 }
 
 }  // namespace
