@@ -104,6 +104,11 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
                  "wake N us before a reply is through and busy-wait the rest (hides the timer's "
                  "wake-up latency; 0: wake at the time)")
       ->check(CLI::Range(0, 1000));
+  bool whole_turns = false;
+  app.add_flag("--whole-turns",
+               whole_turns,
+               "run each firmware loop turn to its end at once, ahead of the wall clock (host "
+               "bytes that arrive meanwhile wait for the next turn; for comparison)");
   app.add_option("--trace-latency",
                  o.trace_path,
                  "write wall/simulated time stamps of every wake-up, read, reply and write to FILE")
@@ -129,6 +134,7 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
   o.chips = static_cast<uint8_t>(chips);
   o.reset_on_open = !no_reset_on_open;
   o.wire_timer = !no_wire_timer;
+  o.pause_mid_turn = !whole_turns;
   *exit_code = 0;
   return o;
 }
@@ -180,9 +186,10 @@ int64_t MonotonicNs() {
 // --trace-latency: time stamps of the loop's events, kept in memory (no I/O on the measured path)
 // and written at exit, one line each: kind, wall ns since start, simulated ns, two values.
 //   P poll returned (a: 1 tick, 2 signal, 4 wire timer, 8 pty)   C loop turn starts
-//   S simulation caught up   R read (a: bytes, b: when the last host byte is through,
-//   simulated)   F firmware wrote (a: its UartWrite time, b: when its last byte is through)
-//   W pty write (a: bytes)   T wire timer armed (a: reply due, simulated, -1: none; b: wake, wall)
+//   S simulation caught up (a: simulated time a paused turn waits at, -1: none)   R read (a: bytes,
+//   b: when the last host byte is through, simulated)   F firmware wrote (a: its UartWrite time, b:
+//   when its last byte is through) W pty write (a: bytes)   T wire timer armed (a: reply due,
+//   simulated, -1: none; b: wake, wall)
 class LatencyTrace {
  public:
   struct Event {
@@ -465,9 +472,9 @@ void PtyServer::ReadHost() {
     // a turn preempted between its catch-up and here (or slowed by the pty write before it)
     // would otherwise back-date them, and the reply would reach the host faster than the wire
     // allows. Nor later: the simulation may have run ahead to the end of a firmware loop turn
-    // (5 µs idle, up to ~0.4 ms for a telemetry sample), and the wire does not wait for it.
+    // (5 µs idle, a paused turn's next read), and the wire does not wait for it. The simulation
+    // need not have reached the read first: the firmware reads no byte before its stop bit.
     const int64_t read_ns = SimFromWall(MonotonicNs());
-    sim_.AdvanceTo(read_ns);
     for (ssize_t i = 0; i < n; ++i) {
       if (const std::optional<uint8_t> b = to_device_faults_.Apply(buffer[i])) {
         to_device_frames_.Feed(*b);
@@ -584,17 +591,25 @@ void PtyServer::InjectPendingCommandErrors() {
 //    latency (35 µs median, 85 µs p99 on the KVM build machine even under SCHED_FIFO, measured
 //    2026-12-15), so the timer is armed --timer-lead-us early and SpinToReplyDue() busy-waits
 //    the rest: a byte still never reaches the pty before its time, and it costs at most the
-//    lead in CPU per reply.
+//    lead in CPU per reply;
+//  * a loop turn paused at a UART read (SimArduino::paused(): inside a telemetry sample, or
+//    after a served request): when the wall clock reaches that read, so the turn goes on with
+//    the host bytes that are through by then. No lead here: a late wake-up delays the rest of
+//    the turn by the wake-up latency, and the pause repeats at each of a sample's few reads.
 void PtyServer::ArmWireTimer() {
   if (!o_.wire_timer) {
     return;
   }
   int64_t wake_ns = -1;  // wall
+  if (sim_.paused()) {
+    wake_ns = WallFromSim(sim_.paused_at_ns());
+  }
   if (connected_ && sim_.host_bytes_pending() > 0) {
     // AdvanceTo(t) runs loop turns while now < t, so the last byte is read by a catch-up to
     // 1 ns past its stop bit. A byte already through arrived during the last firmware turn:
     // the next turn reads it, so any wake past the present will do.
-    wake_ns = WallFromSim(std::max(sim_.host_bytes_through_ns(), sim_.now_ns()) + 1);
+    const int64_t rx_ns = WallFromSim(std::max(sim_.host_bytes_through_ns(), sim_.now_ns()) + 1);
+    wake_ns = wake_ns < 0 ? rx_ns : std::min(wake_ns, rx_ns);
   }
   reply_due_ns_ = sim_.device_bytes_through_ns();
   if (reply_due_ns_ >= 0) {
@@ -642,7 +657,7 @@ void PtyServer::PrintStats() const {
                "%llu dropped, %llu corrupted; device->host %llu bytes written, %llu frames, "
                "%llu dropped, %llu corrupted, %llu lost unplugged; %llu lost in resets; "
                "%llu resets, %llu opens, %llu replugs, %llu command errors injected; "
-               "wire timer %llu wake-ups, %llu early (busy-waited %.3f ms)\n",
+               "wire timer %llu wake-ups, %llu early (busy-waited %.3f ms); %llu turns paused\n",
                static_cast<double>(sim_.now_ns()) / 1e9,
                static_cast<unsigned long long>(bytes_read_),
                static_cast<unsigned long long>(to_device_frames_.frames()),
@@ -660,7 +675,8 @@ void PtyServer::PrintStats() const {
                static_cast<unsigned long long>(command_errors_injected_),
                static_cast<unsigned long long>(wire_wakeups_),
                static_cast<unsigned long long>(spins_),
-               static_cast<double>(spin_ns_) / 1e6);
+               static_cast<double>(spin_ns_) / 1e6,
+               static_cast<unsigned long long>(s.pauses));
 }
 
 int PtyServer::Run() {
@@ -729,16 +745,20 @@ int PtyServer::Run() {
     }
     Trace('C');
     CheckConnected();
+    // Device bytes first: after a wire-timer wake they are what the host waits for, and those
+    // written already need no catch-up (with a paused turn, that is a hand-over to the
+    // firmware's thread, ≈ 10 µs).
+    WriteHost(SimFromWall(MonotonicNs()));
+    // Host bytes next, stamped when read, before the catch-up (and its hand-over) delays them.
+    ReadHost();
     // Catch up to the wall clock of now rather than of the loop's top (a preemption in between
-    // would otherwise make the firmware late); ReadHost() catches up again at each read.
-    // Device bytes first: after a wire-timer wake they are what the host waits for.
+    // would otherwise make the firmware late).
     const int64_t present_ns = std::max(sim_target_ns, SimFromWall(MonotonicNs()));
     sim_.AdvanceTo(present_ns);
-    Trace('S');
+    Trace('S', sim_.paused_at_ns());
     TraceFirmwareWrite();
     WriteHost(present_ns);
     InjectPendingCommandErrors();
-    ReadHost();
     ArmWireTimer();
 
     pollfd fds[4] = {
@@ -795,6 +815,7 @@ int RunPtyMode(const PtyOptions& options) {
   params.chip_count = options.chips;
   params.uart_baud = options.baud;
   params.boot_ns = options.boot_ms * kNsPerMs;
+  params.pause_mid_turn = options.pause_mid_turn;
   if (!options.params_path.empty()) {
     auto loaded = LoadPlantParams(options.params_path);
     if (!loaded.has_value()) {

@@ -76,6 +76,7 @@ struct PtyOptions {
   bool wire_timer = true;        ///< --no-wire-timer clears it: wake on the tick only
   int64_t slice_us = 0;          ///< --slice-us N: request an N µs scheduler slice (0: default)
   int64_t timer_lead_us = 100;   ///< --timer-lead-us N: reply wake N µs early, rest busy-waited
+  bool pause_mid_turn = true;    ///< --whole-turns clears it (SimArduino::Params::pause_mid_turn)
   std::string trace_path;        ///< --trace-latency FILE (hidden): per-event time stamps
 };
 

@@ -28,7 +28,9 @@
 // (target reached) after each.
 //
 // Usage: setpoint-bench [--requests N] [--moves N] [--sim PATH] [--baud B] [--fifo] [--csv F]
-//   --fifo: this process and lm629-sim under SCHED_FIFO 50 (reported if refused);
+//                       [--sim-arg ARG]...
+//   --fifo: this process and lm629-sim's threads under SCHED_FIFO 50 (reported if refused);
+//   --sim-arg ARG: one more lm629-sim argument (e.g. --whole-turns for the comparison);
 //   --csv F: one row per timed set-point (its breakdown, the bare round trip before it).
 #include <sched.h>
 #include <signal.h>
@@ -82,7 +84,8 @@ struct Options {
   int moves = 200;
   uint32_t baud = 1000000;
   bool fifo = false;
-  std::string csv;  // per-set-point rows, empty: none
+  std::string csv;                    // per-set-point rows, empty: none
+  std::vector<std::string> sim_args;  // --sim-arg: passed on to lm629-sim
 };
 
 FILE* g_csv = nullptr;
@@ -586,15 +589,28 @@ void PrintPhase(const char* name, const Samples& s, uint32_t baud) {
   std::fflush(stdout);
 }
 
+// Every thread of `pid` (lm629-sim runs its firmware on a second thread), or only the calling
+// thread for pid 0.
 bool SetFifo(pid_t pid, const char* who) {
   sched_param sp{};
   sp.sched_priority = 50;
-  if (sched_setscheduler(pid, SCHED_FIFO, &sp) != 0) {
-    std::fprintf(
-        stderr, "setpoint-bench: SCHED_FIFO for %s refused: %s\n", who, std::strerror(errno));
-    return false;
+  std::vector<pid_t> tids = {pid};
+  if (pid != 0) {
+    tids.clear();
+    std::error_code ec;
+    for (const auto& e :
+         std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+      tids.push_back(static_cast<pid_t>(std::stol(e.path().filename().string())));
+    }
   }
-  return true;
+  for (pid_t tid : tids) {
+    if (sched_setscheduler(tid, SCHED_FIFO, &sp) != 0) {
+      std::fprintf(
+          stderr, "setpoint-bench: SCHED_FIFO for %s refused: %s\n", who, std::strerror(errno));
+      return false;
+    }
+  }
+  return !tids.empty();
 }
 
 }  // namespace
@@ -621,10 +637,12 @@ int main(int argc, char** argv) {
       o.fifo = true;
     } else if (a == "--csv") {
       o.csv = next();
+    } else if (a == "--sim-arg") {
+      o.sim_args.push_back(next());
     } else {
       std::fprintf(stderr,
                    "usage: setpoint-bench [--requests N] [--moves N] [--sim PATH] [--baud B] "
-                   "[--fifo] [--csv FILE]\n");
+                   "[--fifo] [--csv FILE] [--sim-arg ARG]...\n");
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -641,8 +659,9 @@ int main(int argc, char** argv) {
   }
 
   const std::string link = "/tmp/setpoint-bench-pty-" + std::to_string(getpid());
-  tvs::testsupport::Subprocess sim({o.sim, "--link", link, "--baud", std::to_string(o.baud)},
-                                   /*merge_stderr=*/true);
+  std::vector<std::string> sim_argv = {o.sim, "--link", link, "--baud", std::to_string(o.baud)};
+  sim_argv.insert(sim_argv.end(), o.sim_args.begin(), o.sim_args.end());
+  tvs::testsupport::Subprocess sim(sim_argv, /*merge_stderr=*/true);
   bool up = false;
   while (auto line = sim.ReadLine(std::chrono::seconds(20))) {
     if (line->rfind("lm629-sim: pty ", 0) == 0) {
