@@ -185,11 +185,16 @@ int64_t MonotonicNs() {
 
 // --trace-latency: time stamps of the loop's events, kept in memory (no I/O on the measured path)
 // and written at exit, one line each: kind, wall ns since start, simulated ns, two values.
-//   P poll returned (a: 1 tick, 2 signal, 4 wire timer, 8 pty)   C loop turn starts
-//   S simulation caught up (a: simulated time a paused turn waits at, -1: none)   R read (a: bytes,
-//   b: when the last host byte is through, simulated)   F firmware wrote (a: its UartWrite time, b:
-//   when its last byte is through) W pty write (a: bytes)   T wire timer armed (a: reply due,
-//   simulated, -1: none; b: wake, wall)
+//  * P poll returned (a: 1 tick, 2 signal, 4 wire timer, 8 pty);
+//  * C loop turn starts;
+//  * S simulation caught up (a: simulated time a paused turn waits at, -1: none);
+//  * R read (a: bytes, b: when the last host byte is through, simulated);
+//  * F firmware wrote (a: its UartWrite time, b: when its last byte is through);
+//  * W pty write (a: bytes);
+//  * T wire timer armed (a: reply due, simulated, -1: none; b: wake, wall);
+//  * K a chip took an STT command byte (a: when, simulated; b: how many so far).
+// The first line is "H 0 0 <CLOCK_MONOTONIC ns at wall 0> 0", so another process's time stamps
+// can be lined up with the events (setpoint-bench --sim-trace).
 class LatencyTrace {
  public:
   struct Event {
@@ -209,7 +214,7 @@ class LatencyTrace {
       events_.push_back({kind, wall_ns, sim_ns, a, b});
     }
   }
-  void Write() const {
+  void Write(int64_t wall_start_ns) const {
     if (!enabled()) {
       return;
     }
@@ -218,6 +223,7 @@ class LatencyTrace {
       std::fprintf(stderr, "lm629-sim: cannot write %s: %s\n", path_.c_str(), std::strerror(errno));
       return;
     }
+    std::fprintf(f, "H 0 0 %lld 0\n", static_cast<long long>(wall_start_ns));
     for (const Event& e : events_) {
       std::fprintf(f,
                    "%c %lld %lld %lld %lld\n",
@@ -312,6 +318,12 @@ class PtyServer {
       traced_uart_write_ns_ = sim_.last_uart_write_ns();
       Trace('F', traced_uart_write_ns_, sim_.device_bytes_through_ns());
     }
+    if (trace_.enabled() && sim_.stats().start_motions != traced_start_motions_) {
+      // One per catch-up is enough: a set-point's batch has one STT, set-points are ≥ 1 ms
+      // apart, and a catch-up runs at most a loop turn past the wall clock.
+      traced_start_motions_ = sim_.stats().start_motions;
+      Trace('K', sim_.last_start_motion_ns(), static_cast<int64_t>(traced_start_motions_));
+    }
   }
 
   PtyOptions o_;
@@ -344,6 +356,7 @@ class PtyServer {
   int64_t wall_start_ns_ = 0;  // CLOCK_MONOTONIC at simulated time 0
   LatencyTrace trace_;
   int64_t traced_uart_write_ns_ = -1;
+  uint64_t traced_start_motions_ = 0;
 };
 
 bool PtyServer::OpenPty() {
@@ -804,7 +817,7 @@ int PtyServer::Run() {
     }
   }
   PrintStats();
-  trace_.Write();
+  trace_.Write(wall_start_ns_);
   return 0;
 }
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "lm629/commands.h"
 #include "protocol/result.h"
 
 namespace tvs::sim {
@@ -70,7 +71,14 @@ void SimHal::DoSetWrPin(bool high) {
       if (ps_) {
         axis->chip().WriteDataByte(bus_out_);
       } else {
+        // A busy or resetting chip ignores a command byte (datasheet p22): only one it takes
+        // counts as a start of motion.
+        const bool taken = !axis->chip().busy() && !axis->chip().resetting();
         axis->chip().WriteCommandByte(bus_out_);
+        if (taken && bus_out_ == lm629::CommandCode(lm629::Lm629Command::kStartMotion)) {
+          ++arduino_.stats_.start_motions;
+          arduino_.last_start_motion_ns_ = arduino_.now_ns_;
+        }
       }
     }
   }

@@ -151,6 +151,7 @@ class SimArduino {
     uint64_t resets = 0;  ///< Reset() calls
     uint64_t polls = 0;   ///< LinkHandler::Poll() calls
     uint64_t pauses = 0;  ///< loop turns stopped at a UART read (Params::pause_mid_turn)
+    uint64_t start_motions = 0;  ///< STT command bytes a chip took (not busy, not resetting)
   };
 
   /// Powers up at simulated time 0: the chips start their power-up reset, the firmware boots
@@ -213,6 +214,9 @@ class SimArduino {
   int64_t byte_time_ns() const { return byte_ns_; }
   /// When the firmware last called UartWrite (-1: never), for bus-time measurements.
   int64_t last_uart_write_ns() const { return last_uart_write_ns_; }
+  /// When a chip last took an STT command byte (-1: never): "start of motion accepted", the end
+  /// of setpoint-bench's RPDO -> STT measurement (docs/benchmarks.md).
+  int64_t last_start_motion_ns() const { return last_start_motion_ns_; }
   bool booting() const { return !handler_.has_value(); }
   const Stats& stats() const { return stats_; }
   /// The running firmware's counters (cleared by Reset(), as on the board); nullptr while
@@ -259,6 +263,7 @@ class SimArduino {
   std::deque<TimedByte> tx_;
   int64_t tx_wire_free_ns_ = 0;
   int64_t last_uart_write_ns_ = -1;
+  int64_t last_start_motion_ns_ = -1;
   Stats stats_;
   // Params::pause_mid_turn. The semaphores order every access: the caller touches the members
   // above only while the worker waits on to_worker_, and the reverse.

@@ -426,10 +426,17 @@ TEST(SimArduino, MoveViaLtrjAndStt_CompletesInSimulatedTimeWithTrajectoryComplet
     ops.WriteCommand(lm629::CommandCode(lm629::Lm629Command::kStartMotion));
     ops.ReadStatus();
     ASSERT_TRUE(ops.ok());
+    EXPECT_EQ(sim.stats().start_motions, 0u);
+    EXPECT_EQ(sim.last_start_motion_ns(), -1);
     const std::vector<uint8_t> reply = Exchange(sim, TransactionFrame(3, 0, ops));
     ASSERT_EQ(reply.size(), 5u);
     EXPECT_EQ(reply[4] & lm629::kStatusTrajectoryComplete, 0);  // moving
     stt_ns = sim.last_uart_write_ns();  // the reply leaves right after the STT (µs later)
+    // The chip took the STT once, after the batch's 7 words and before the status read and the
+    // reply: within the one status byte cycle's bus time (≈ 20 µs) before the UartWrite.
+    EXPECT_EQ(sim.stats().start_motions, 1u);
+    EXPECT_LT(sim.last_start_motion_ns(), stt_ns);
+    EXPECT_GT(sim.last_start_motion_ns(), stt_ns - 40 * kUs);
   }
   // Profile: 200 samples accelerating, 300 cruising, 200 braking = 700 samples = 179.2 ms.
   sim.AdvanceTo(stt_ns + 150 * kMs);
