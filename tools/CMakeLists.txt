@@ -23,3 +23,10 @@ add_dependencies(drive-bench can-echo tvs-gatewayd lm629-sim)
 add_executable(setpoint-bench setpoint_bench.cpp)
 target_link_libraries(setpoint-bench PRIVATE gw_daemon gw_test_support)
 add_dependencies(setpoint-bench lm629-sim)
+
+# The machine's wake-up latency floor (docs/benchmarks.md "Set-point latency"): one pinned
+# sleeper per CPU. CLI11 for its two options.
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+add_executable(sched-probe sched_probe.cpp)
+target_link_libraries(sched-probe PRIVATE CLI11::CLI11 Threads::Threads)

@@ -31,6 +31,10 @@
 //                       [--sim-arg ARG]...
 //   --fifo: this process and lm629-sim's threads under SCHED_FIFO 50 (reported if refused);
 //   --sim-arg ARG: one more lm629-sim argument (e.g. --whole-turns for the comparison);
+//   --sim-trace F: lm629-sim writes its --trace-latency events to F; at the end each set-point's
+//     link time is split into its hops (this process's write -> lm629-sim's read -> its reply
+//     written -> this process's completion), and the set-points during which a process on that
+//     path was woken but not run for more than kStallNs are counted apart (docs/benchmarks.md);
 //   --csv F: one row per timed set-point (its breakdown, the bare round trip before it).
 #include <sched.h>
 #include <signal.h>
@@ -86,6 +90,7 @@ struct Options {
   bool fifo = false;
   std::string csv;                    // per-set-point rows, empty: none
   std::vector<std::string> sim_args;  // --sim-arg: passed on to lm629-sim
+  std::string sim_trace;              // --sim-trace: lm629-sim's --trace-latency file
 };
 
 FILE* g_csv = nullptr;
@@ -377,6 +382,13 @@ size_t ReplyWireBytes(std::span<const uint8_t> results, uint8_t sequence) {
 
 struct Samples {
   std::vector<double> total, to_write, link, rest, bare;
+  // Each timed set-point whose split is known: total (µs) and the batch's write and completion
+  // (steady_clock = CLOCK_MONOTONIC ns), for --sim-trace.
+  struct Path {
+    double total_us;
+    int64_t inject_ns, written_ns, link_done_ns;
+  };
+  std::vector<Path> paths;
   // The link part split by whether a telemetry frame arrived while the batch was out: the
   // firmware reads a telemetry sample (~0.4 ms of bus time) and sends its frame (29 bytes)
   // between requests, so a request that meets one waits.
@@ -520,15 +532,21 @@ bool SetPoint(Gateway& gw, int32_t target, bool wait_target_reached, Samples* s)
         .push_back(Us(*p.link_done - *p.written));
     if (g_csv != nullptr)
       std::fprintf(g_csv,
-                   "%d,%.1f,%.1f,%.1f,%.1f,%llu,%.1f\n",
+                   "%d,%.1f,%.1f,%.1f,%.1f,%llu,%.1f,%lld,%lld\n",
                    target,
                    Us(*p.ack - p.inject),
                    Us(*p.written - p.inject),
                    Us(*p.link_done - *p.written),
                    Us(*p.ack - *p.link_done),
                    static_cast<unsigned long long>(p.telemetry_at_done - p.telemetry_at_write),
-                   s->bare.empty() ? 0.0 : s->bare.back());
+                   s->bare.empty() ? 0.0 : s->bare.back(),
+                   static_cast<long long>(p.written->time_since_epoch().count()),
+                   static_cast<long long>(p.link_done->time_since_epoch().count()));
     s->rest.push_back(Us(*p.ack - *p.link_done));
+    s->paths.push_back({Us(*p.ack - p.inject),
+                        p.inject.time_since_epoch().count(),
+                        p.written->time_since_epoch().count(),
+                        p.link_done->time_since_epoch().count()});
   } else {
     ++s->split_unknown;
   }
@@ -613,6 +631,123 @@ bool SetFifo(pid_t pid, const char* who) {
   return !tids.empty();
 }
 
+// A process woken and not run for this long was not run by the machine (descheduled, or its
+// virtual CPU preempted by the host): none of our code paths on the set-point's way takes a
+// tenth of it (docs/benchmarks.md "Set-point latency": a FIFO thread sleeping 200 µs on each
+// CPU of the build machine, with nothing else running, wakes 1-4 ms late a few times a second).
+constexpr int64_t kStallNs = 300'000;
+
+// lm629-sim's --trace-latency events in CLOCK_MONOTONIC ns: its pty reads and writes, and the
+// timer wake-ups that came more than kStallNs after the time they were armed for.
+struct SimTrace {
+  std::vector<int64_t> reads, writes;
+  std::vector<int64_t> start_motions;  // a chip took STT (simulated time = wall: --time-scale 1)
+  std::vector<std::pair<int64_t, int64_t>> late_wakeups;  // [armed, woke]
+  size_t wakeups = 0;
+};
+
+std::optional<SimTrace> ReadSimTrace(const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "r");
+  if (f == nullptr)
+    return std::nullopt;
+  SimTrace t;
+  long long start = 0, armed = -1, wall = 0, sim_ns = 0, a = 0, b = 0;
+  char kind = 0;
+  while (std::fscanf(f, " %c %lld %lld %lld %lld", &kind, &wall, &sim_ns, &a, &b) == 5) {
+    switch (kind) {
+      case 'H':
+        start = a;
+        break;
+      case 'R':
+        t.reads.push_back(start + wall);
+        break;
+      case 'W':
+        t.writes.push_back(start + wall);
+        break;
+      case 'K':
+        t.start_motions.push_back(start + a);
+        break;
+      case 'T':
+        armed = b;
+        break;
+      case 'P':
+        if ((a & 4) != 0 && armed >= 0) {
+          ++t.wakeups;
+          if (wall - armed > kStallNs)
+            t.late_wakeups.emplace_back(start + armed, start + wall);
+          armed = -1;
+        }
+        break;
+      default:
+        break;
+    }
+  }
+  std::fclose(f);
+  return t;
+}
+
+// Per phase: each set-point's batch written -> lm629-sim's first read after it (hop in),
+// -> lm629-sim's last write before the completion (simulated wire and firmware time, plus any
+// late wake-up of lm629-sim), -> completion (hop out). A set-point is "not run" if either hop
+// took more than kStallNs or one of lm629-sim's timer wake-ups inside it came that late.
+void PrintHops(const char* name, const Samples& s, const SimTrace& t) {
+  std::vector<double> hop_in, sim, hop_out, clean, stt, stt_clean;
+  size_t not_run = 0;
+  for (const Samples::Path& p : s.paths) {
+    const auto r = std::lower_bound(t.reads.begin(), t.reads.end(), p.written_ns);
+    auto w = std::upper_bound(t.writes.begin(), t.writes.end(), p.link_done_ns);
+    if (r == t.reads.end() || w == t.writes.begin() || *(w - 1) < *r)
+      continue;  // the trace's event buffer was full, or the batch was not seen
+    --w;
+    hop_in.push_back(static_cast<double>(*r - p.written_ns) / 1e3);
+    sim.push_back(static_cast<double>(*w - *r) / 1e3);
+    hop_out.push_back(static_cast<double>(p.link_done_ns - *w) / 1e3);
+    const bool late = std::any_of(t.late_wakeups.begin(), t.late_wakeups.end(), [&](auto& x) {
+      return x.first < p.link_done_ns && x.second > p.written_ns;
+    });
+    // The issue's own measure: injection -> the chip takes the batch's STT (its simulated time
+    // is the board's: a late wake-up of lm629-sim delays the simulation, not the chip).
+    const auto k = std::lower_bound(t.start_motions.begin(), t.start_motions.end(), p.inject_ns);
+    const bool has_stt = k != t.start_motions.end() && *k <= p.link_done_ns;
+    if (has_stt)
+      stt.push_back(static_cast<double>(*k - p.inject_ns) / 1e3);
+    if (late || *r - p.written_ns > kStallNs || p.link_done_ns - *w > kStallNs) {
+      ++not_run;
+    } else {
+      clean.push_back(p.total_us);
+      if (has_stt)
+        stt_clean.push_back(stt.back());
+    }
+  }
+  std::printf(
+      "| %s | %zu | %.0f / %.0f us | %.0f / %.0f us | %.0f / %.0f us | %zu | %zu | %.0f us "
+      "| %.0f us | %.0f us |\n",
+      name,
+      hop_in.size(),
+      Percentile(hop_in, 0.5),
+      Percentile(hop_in, 0.99),
+      Percentile(sim, 0.5),
+      Percentile(sim, 0.99),
+      Percentile(hop_out, 0.5),
+      Percentile(hop_out, 0.99),
+      not_run,
+      clean.size(),
+      Percentile(clean, 0.5),
+      Percentile(clean, 0.99),
+      clean.empty() ? 0.0 : *std::max_element(clean.begin(), clean.end()));
+  std::printf(
+      "| %s: RPDO -> STT taken by the chip | %zu | | %.0f / %.0f us | | | %zu | %.0f us | "
+      "%.0f us | %.0f us |\n",
+      name,
+      stt.size(),
+      Percentile(stt, 0.5),
+      Percentile(stt, 0.99),
+      stt_clean.size(),
+      Percentile(stt_clean, 0.5),
+      Percentile(stt_clean, 0.99),
+      stt_clean.empty() ? 0.0 : *std::max_element(stt_clean.begin(), stt_clean.end()));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -639,10 +774,14 @@ int main(int argc, char** argv) {
       o.csv = next();
     } else if (a == "--sim-arg") {
       o.sim_args.push_back(next());
+    } else if (a == "--sim-trace") {
+      o.sim_trace = next();
+      o.sim_args.push_back("--trace-latency");
+      o.sim_args.push_back(o.sim_trace);
     } else {
       std::fprintf(stderr,
                    "usage: setpoint-bench [--requests N] [--moves N] [--sim PATH] [--baud B] "
-                   "[--fifo] [--csv FILE] [--sim-arg ARG]...\n");
+                   "[--fifo] [--csv FILE] [--sim-arg ARG]... [--sim-trace FILE]\n");
       return a == "--help" || a == "-h" ? 0 : 2;
     }
   }
@@ -655,7 +794,7 @@ int main(int argc, char** argv) {
       Die("cannot write " + o.csv);
     std::fprintf(g_csv,
                  "target,total_us,to_write_us,link_us,rest_us,telemetry_frames_during_link,"
-                 "bare_us_before\n");
+                 "bare_us_before,written_mono_ns,link_done_mono_ns\n");
   }
 
   const std::string link = "/tmp/setpoint-bench-pty-" + std::to_string(getpid());
@@ -741,10 +880,10 @@ int main(int argc, char** argv) {
     rc = 1;
 
   // Phase move: +-200 counts at 1000 rpm / 10000 rpm/s; bit 10 awaited (untimed).
+  Samples move;
   if (o.moves > 0) {
     SdoWrite(gw, "23816000E8030000");  // 1000 rpm
     SdoWrite(gw, "2383600010270000");  // 10000 rpm/s
-    Samples move;
     for (int i = 0; i < o.moves && move.lost < 3; ++i) {
       const int32_t target = home + ((i % 2 == 0) ? 200 : -200);
       // The bare batch goes to where the axis stands (last target), so it does not move it.
@@ -779,5 +918,25 @@ int main(int argc, char** argv) {
   while (sim.ReadLine(std::chrono::seconds(5))) {
   }
   sim.Wait(std::chrono::seconds(5));
+  if (!o.sim_trace.empty()) {
+    const std::optional<SimTrace> t = ReadSimTrace(o.sim_trace);
+    if (!t) {
+      std::fprintf(stderr, "setpoint-bench: cannot read %s\n", o.sim_trace.c_str());
+      return 1;
+    }
+    std::printf(
+        "\n### the link time's hops (lm629-sim --trace-latency); %zu of lm629-sim's %zu timer "
+        "wake-ups more than %lld us late\n\n"
+        "| phase | set-points | hop in p50 / p99 | lm629-sim p50 / p99 | hop out p50 / p99 | "
+        "not run > %lld us | the others | their p50 | their p99 | their max |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n",
+        t->late_wakeups.size(),
+        t->wakeups,
+        static_cast<long long>(kStallNs / 1000),
+        static_cast<long long>(kStallNs / 1000));
+    PrintHops("hold", hold, *t);
+    if (o.moves > 0)
+      PrintHops("move", move, *t);
+  }
   return rc;
 }
