@@ -148,9 +148,9 @@ class SimArduino {
     uint64_t bytes_from_host = 0;  ///< bytes HostWrite() put on the wire
     uint64_t bytes_to_host = 0;    ///< bytes TakeHostBytes() returned
     uint64_t bytes_lost_in_reset = 0;
-    uint64_t resets = 0;  ///< Reset() calls
-    uint64_t polls = 0;   ///< LinkHandler::Poll() calls
-    uint64_t pauses = 0;  ///< loop turns stopped at a UART read (Params::pause_mid_turn)
+    uint64_t resets = 0;         ///< Reset() calls
+    uint64_t polls = 0;          ///< LinkHandler::Poll() calls
+    uint64_t pauses = 0;         ///< loop turns stopped at a UART read (Params::pause_mid_turn)
     uint64_t start_motions = 0;  ///< STT command bytes a chip took (not busy, not resetting)
   };
 
