@@ -535,6 +535,12 @@ TEST(SimArduino, SameInputs_SameOutputs_Deterministic) {
 
 // ---- Params::pause_mid_turn
 
+SimArduino::Params Pausing(bool pause_mid_turn) {
+  SimArduino::Params p = DefaultParams();
+  p.pause_mid_turn = pause_mid_turn;
+  return p;
+}
+
 // A frame from the device and when a real-time caller took its last byte.
 struct Arrival {
   std::vector<uint8_t> content;
@@ -588,9 +594,7 @@ struct MidSampleResult {
 };
 
 MidSampleResult RequestDuringSample(bool pause_mid_turn) {
-  SimArduino::Params p = DefaultParams();
-  p.pause_mid_turn = pause_mid_turn;
-  SimArduino sim(p);
+  SimArduino sim(Pausing(pause_mid_turn));
   BootAndDrain(sim);
   (void)ResetCheck(sim, 1);
   EXPECT_FALSE(Exchange(sim, TelemetryControlFrame(2, true, 500)).empty());
@@ -649,9 +653,7 @@ TEST(SimArduino, PauseMidTurn_RequestDuringTelemetrySample_ReplyLeavesBeforeTheS
 // same times (the caller takes only what is through by its own clock, as the pty loop does).
 TEST(SimArduino, PauseMidTurn_NoBytesInsideTurns_SameOutputsAsWholeTurns) {
   auto run = [](bool pause) {
-    SimArduino::Params p = DefaultParams();
-    p.pause_mid_turn = pause;
-    SimArduino sim(p);
+    SimArduino sim(Pausing(pause));
     std::vector<std::pair<int64_t, uint8_t>> out;
     auto step_to = [&](int64_t t) {
       sim.AdvanceTo(t);
@@ -675,9 +677,7 @@ TEST(SimArduino, PauseMidTurn_NoBytesInsideTurns_SameOutputsAsWholeTurns) {
 }
 
 TEST(SimArduino, PauseMidTurn_ResetWhilePaused_RebootsWithHelloChipsUntouched) {
-  SimArduino::Params p = DefaultParams();
-  p.pause_mid_turn = true;
-  SimArduino sim(p);
+  SimArduino sim(Pausing(true));
   BootAndDrain(sim);
   (void)ResetCheck(sim, 1);
   ASSERT_FALSE(Exchange(sim, TelemetryControlFrame(2, true, 1000)).empty());
@@ -711,9 +711,7 @@ TEST(SimArduino, PauseMidTurn_ResetWhilePaused_RebootsWithHelloChipsUntouched) {
 }
 
 TEST(SimArduino, PauseMidTurn_DestroyedWhilePaused_WorkerLeavesCleanly) {
-  SimArduino::Params p = DefaultParams();
-  p.pause_mid_turn = true;
-  auto sim = std::make_unique<SimArduino>(p);
+  auto sim = std::make_unique<SimArduino>(Pausing(true));
   BootAndDrain(*sim);
   ASSERT_FALSE(Exchange(*sim, TelemetryControlFrame(1, true, 1000)).empty());
   int64_t t = sim->now_ns();
