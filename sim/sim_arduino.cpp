@@ -343,9 +343,12 @@ std::vector<uint8_t> SimArduino::TakeHostBytes(int64_t until_ns) {
 }
 
 bool SimArduino::UartRead(uint8_t* byte) {
-  if (params_.pause_mid_turn) {
-    // A read past the caller's target: the host may still send bytes that are through by now,
-    // so hand back and wait until AdvanceTo() has come this far (or the turn is cut short).
+  if (params_.pause_mid_turn && handler_.has_value() && handler_->sampling()) {
+    // A read between a telemetry sample's register reads, past the caller's target: the host
+    // may still send bytes that are through by now, so hand back and wait until AdvanceTo()
+    // has come this far (or the turn is cut short). Only there: the other long turn, a served
+    // request, is followed by a read that would only see a second request sent before the
+    // first one's reply (a retry), and each pause costs the caller a wake-up.
     while (now_ns_ > target_ns_ && !dead_turn_) {
       paused_at_ns_ = now_ns_;
       ++stats_.pauses;

@@ -134,12 +134,13 @@ class SimArduino {
     int64_t boot_ns = 0;
     /// AdvanceTo(t) may stop a loop turn at a UART read that lies after t instead of running
     /// the turn to its end (paused(): the next AdvanceTo past that read resumes it). Such a read
-    /// is the firmware's service between a telemetry sample's register reads, or the next read
-    /// after a request was served. A real-time caller (lm629-sim's pty loop) needs this: a
-    /// sample is 0.42 ms, and bytes the host sends while a whole turn runs ahead of the wall
-    /// clock would otherwise reach the UART only after the turn, so the firmware could not
-    /// serve them mid-sample as the board does (docs/simulator.md "Pausing inside a turn").
-    /// Off: every turn runs to its end (the unit tests' fake clock needs no pause).
+    /// is the firmware's service between a telemetry sample's register reads (the one place a
+    /// byte arriving inside a long turn changes what the firmware does). A real-time caller
+    /// (lm629-sim's pty loop) needs this: a sample is 0.42 ms, and bytes the host sends while a
+    /// whole turn runs ahead of the wall clock would otherwise reach the UART only after the turn,
+    /// so the firmware could not serve them mid-sample as the board does (docs/simulator.md
+    /// "Pausing inside a turn"). Off: every turn runs to its end (the unit tests' fake clock needs
+    /// no pause).
     bool pause_mid_turn = false;
   };
 

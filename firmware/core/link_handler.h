@@ -62,6 +62,8 @@ class LinkHandler {
 
   const LinkStats& stats() const { return stats_; }
   bool telemetry_enabled() const { return telemetry_enabled_; }
+  /// Inside a telemetry sample's register reads (its between-reads service reads the UART).
+  bool sampling() const { return sampling_; }
   uint16_t telemetry_rate_hz() const { return telemetry_rate_hz_; }
 
  private:
