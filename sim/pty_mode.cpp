@@ -605,8 +605,8 @@ void PtyServer::InjectPendingCommandErrors() {
 //    2026-12-15), so the timer is armed --timer-lead-us early and SpinToReplyDue() busy-waits
 //    the rest: a byte still never reaches the pty before its time, and it costs at most the
 //    lead in CPU per reply;
-//  * a loop turn paused at a UART read (SimArduino::paused(): inside a telemetry sample, or
-//    after a served request): when the wall clock reaches that read, so the turn goes on with
+//  * a loop turn paused at a UART read (SimArduino::paused(): between a telemetry sample's
+//    register reads): when the wall clock reaches that read, so the turn goes on with
 //    the host bytes that are through by then. No lead here: a late wake-up delays the rest of
 //    the turn by the wake-up latency, and the pause repeats at each of a sample's few reads.
 void PtyServer::ArmWireTimer() {
