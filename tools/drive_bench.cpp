@@ -26,6 +26,7 @@
 #include "protocol/can_frame.h"
 #include "tests/support/can_text.h"
 #include "tests/support/subprocess.h"
+#include "tests/support/vcan.h"
 
 namespace {
 
@@ -95,16 +96,9 @@ uint16_t Statusword(const CanFrame& f) {
 }
 
 std::unique_ptr<Subprocess> StartDaemon(SocketCanBus& bus, const std::string& backend) {
-  auto gw = std::make_unique<Subprocess>(std::vector<std::string>{g_bin + "/tvs-gatewayd",
-                                                                  "--can",
-                                                                  kIface,
-                                                                  "--node-id",
-                                                                  "1",
-                                                                  "--heartbeat-ms",
-                                                                  "0",
-                                                                  "--backend",
-                                                                  backend},
-                                         /*merge_stderr=*/true);
+  auto gw = std::make_unique<Subprocess>(
+      tvs::testsupport::GatewaydArgv(g_bin, kIface, {"--backend", backend}),
+      /*merge_stderr=*/true);
   if (!WaitFor(bus, 0x701, std::chrono::seconds(60)))
     Die("daemon (--backend " + backend + ") did not boot");
   return gw;

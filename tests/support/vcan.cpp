@@ -1,5 +1,8 @@
 #include "tests/support/vcan.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 
@@ -100,6 +103,39 @@ std::string Candump::NextFrame(double* timestamp_s, std::chrono::milliseconds ti
 
 int Cansend(const std::string& iface, const std::string& frame) {
   return RunCommand({"cansend", iface, frame}, std::chrono::seconds(10));
+}
+
+std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
+                                      const std::string& iface,
+                                      const std::vector<std::string>& extra) {
+  std::vector<std::string> argv = {
+      bin_dir + "/tvs-gatewayd", "--can", iface, "--node-id", "1", "--heartbeat-ms", "0"};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  return argv;
+}
+
+void Lm629SimPty::Remove() const {
+  ::unlink(tty.c_str());
+  ::rmdir(dir.c_str());
+}
+
+Lm629SimPty StartLm629Sim(const std::string& bin_dir,
+                          const std::string& name,
+                          const std::vector<std::string>& extra,
+                          std::string* error) {
+  Lm629SimPty p;
+  p.dir = bin_dir + "/../" + name + "." + std::to_string(::getpid());
+  ::mkdir(p.dir.c_str(), 0700);
+  p.tty = p.dir + "/tty";
+  std::vector<std::string> argv = {bin_dir + "/lm629-sim", "--link", p.tty};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  p.sim = std::make_unique<Subprocess>(argv, /*merge_stderr=*/true);
+  const auto banner = p.sim->ReadLine(std::chrono::seconds(20));
+  if (!banner || banner->find("lm629-sim: pty") == std::string::npos) {
+    *error = banner ? *banner : "no output in 20 s";
+    p.sim.reset();
+  }
+  return p;
 }
 
 }  // namespace tvs::testsupport

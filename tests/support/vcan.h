@@ -40,4 +40,28 @@ class Candump {
 /// `cansend iface frame`; returns its exit status.
 int Cansend(const std::string& iface, const std::string& frame);
 
+/// `<bin_dir>/tvs-gatewayd --can <iface> --node-id 1 --heartbeat-ms 0` and then `extra` (e.g.
+/// {"--backend", "sim"}): node 1 without a heartbeat of its own, as the vcan tests and
+/// drive-bench start the daemon.
+std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
+                                      const std::string& iface,
+                                      const std::vector<std::string>& extra);
+
+/// lm629-sim serving its pty at `tty`, in a directory of its own beside the binaries: the VM's
+/// /tmp is private to it and the repository (with the build directory) is writable.
+struct Lm629SimPty {
+  std::string dir;  ///< `<bin_dir>/../<name>.<pid>`, created 0700; Remove() deletes it
+  std::string tty;  ///< dir + "/tty", lm629-sim's --link
+  std::unique_ptr<Subprocess> sim;
+  /// Removes the link (lm629-sim removes it itself on a clean exit) and the directory.
+  void Remove() const;
+};
+
+/// Starts `<bin_dir>/lm629-sim --link <tty>` and then `extra`, and waits up to 20 s for its
+/// "lm629-sim: pty" line. On failure `sim` is null and `*error` says what it printed instead.
+Lm629SimPty StartLm629Sim(const std::string& bin_dir,
+                          const std::string& name,
+                          const std::vector<std::string>& extra,
+                          std::string* error);
+
 }  // namespace tvs::testsupport

@@ -47,15 +47,8 @@ class DriveFixture : public ::testing::Test {
   /// Starts the daemon (node 1, no heartbeat) with `extra` arguments (default: --backend sim)
   /// and waits for its boot-up frame.
   void StartDaemon(std::vector<std::string> extra = {"--backend", "sim"}) {
-    std::vector<std::string> argv = {std::string(GW_BIN_DIR) + "/tvs-gatewayd",
-                                     "--can",
-                                     kIface,
-                                     "--node-id",
-                                     "1",
-                                     "--heartbeat-ms",
-                                     "0"};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    gw_ = std::make_unique<testsupport::Subprocess>(argv, /*merge_stderr=*/true);
+    gw_ = std::make_unique<testsupport::Subprocess>(
+        testsupport::GatewaydArgv(GW_BIN_DIR, kIface, extra), /*merge_stderr=*/true);
     ASSERT_EQ(dump_->NextStartingWith("701#", 20s), "701#00") << "no boot-up message";
   }
   void TearDown() override {

@@ -229,16 +229,8 @@ TEST_F(GatewaydTest, ReadmeCheatSheet_LinesAnswerAsDocumented) {
   std::string s = text.str();
   int checked = 0;
   // The sheet talks to node 1, the simulated axis behind it.
-  std::vector<std::string> argv = {std::string(GW_BIN_DIR) + "/tvs-gatewayd",
-                                   "--can",
-                                   kIface,
-                                   "--node-id",
-                                   "1",
-                                   "--heartbeat-ms",
-                                   "0",
-                                   "--backend",
-                                   "sim"};
-  gw_ = std::make_unique<Subprocess>(argv, true);
+  gw_ = std::make_unique<Subprocess>(
+      testsupport::GatewaydArgv(GW_BIN_DIR, kIface, {"--backend", "sim"}), true);
   ASSERT_EQ(dump_.NextStartingWith("701#", 10s), "701#00");
   for (std::sregex_iterator it(s.begin(), s.end(), line_re), end; it != end; ++it) {
     const std::string request = (*it)[1];

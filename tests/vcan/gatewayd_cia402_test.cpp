@@ -24,15 +24,7 @@ class DriveTest : public ::testing::Test {
  protected:
   void SetUp() override {
     gw_ = std::make_unique<Subprocess>(
-        std::vector<std::string>{std::string(GW_BIN_DIR) + "/tvs-gatewayd",
-                                 "--can",
-                                 kIface,
-                                 "--node-id",
-                                 "1",
-                                 "--heartbeat-ms",
-                                 "0",
-                                 "--backend",
-                                 "sim"},
+        testsupport::GatewaydArgv(GW_BIN_DIR, kIface, {"--backend", "sim"}),
         /*merge_stderr=*/true);
     ASSERT_EQ(dump_.NextStartingWith("701#", 10s), "701#00");
   }

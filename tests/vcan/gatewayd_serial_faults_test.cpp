@@ -30,33 +30,20 @@ class SerialFaultsTest : public DriveFixture {
  protected:
   // lm629-sim (one chip, 1 Mbaud, SIGUSR2 unplugs for 2 s) and the daemon on its pty link.
   void SetUp() override {
-    // The VM's /tmp is its own: the pty symlink lives beside the binaries (writable repo).
-    dir_ = std::string(GW_BIN_DIR) + "/../serial_faults_test." + std::to_string(::getpid());
-    ::mkdir(dir_.c_str(), 0700);
-    const std::string tty = dir_ + "/tty";
-    sim_ = std::make_unique<Subprocess>(
-        std::vector<std::string>{std::string(GW_BIN_DIR) + "/lm629-sim",
-                                 "--link",
-                                 tty,
-                                 "--baud",
-                                 "1000000",
-                                 "--disconnect-ms",
-                                 "2000"},
-        /*merge_stderr=*/true);
-    const auto banner = sim_->ReadLine(20s);
-    ASSERT_TRUE(banner.has_value());
-    ASSERT_NE(banner->find("lm629-sim: pty"), std::string::npos) << *banner;
-    StartDaemon({"--backend", "serial:" + tty + "@1000000"});
+    std::string error;
+    pty_ = testsupport::StartLm629Sim(
+        GW_BIN_DIR, "serial_faults_test", {"--baud", "1000000", "--disconnect-ms", "2000"}, &error);
+    ASSERT_TRUE(pty_.sim) << error;
+    StartDaemon({"--backend", "serial:" + pty_.tty + "@1000000"});
   }
   void TearDown() override {
     DriveFixture::TearDown();
     gw_.reset();
-    if (sim_) {
-      sim_->Signal(SIGTERM);
-      (void)sim_->Wait(10s);
+    if (pty_.sim) {
+      pty_.sim->Signal(SIGTERM);
+      (void)pty_.sim->Wait(10s);
     }
-    ::unlink((dir_ + "/tty").c_str());
-    ::rmdir(dir_.c_str());
+    pty_.Remove();
   }
   void Enable() {
     Write(0x6060, 0, 1, 1);
@@ -91,19 +78,18 @@ class SerialFaultsTest : public DriveFixture {
     EXPECT_EQ(ErrorCode(), "581#4B3F600000000000");
   }
 
-  std::string dir_;
-  std::unique_ptr<Subprocess> sim_;
+  testsupport::Lm629SimPty pty_;
 };
 
 TEST_F(SerialFaultsTest, LinkLost_Emcy7500_ThenReplugAndFaultReset) {
   Enable();
-  sim_->Signal(SIGUSR2);  // unplug the pty for 2 s (--disconnect-ms)
+  pty_.sim->Signal(SIGUSR2);  // unplug the pty for 2 s (--disconnect-ms)
   EXPECT_EQ(WaitForAll({"081#0075110000000000", kFault}, 20s), "");
   EXPECT_EQ(ErrorCode(), "581#4B3F600000750000");
   // Wait for the replug (lm629-sim prints the new pty) and for the link to come back: the
   // fault reset is refused while telemetry is stale, so retry it for a while.
   bool replugged = false;
-  while (auto line = sim_->ReadLine(20s)) {
+  while (auto line = pty_.sim->ReadLine(20s)) {
     if (line->find("lm629-sim: pty") != std::string::npos) {
       replugged = true;
       break;
@@ -115,7 +101,8 @@ TEST_F(SerialFaultsTest, LinkLost_Emcy7500_ThenReplugAndFaultReset) {
 
 TEST_F(SerialFaultsTest, ArduinoReset_Emcy5000_ThenFaultReset) {
   Enable();
-  sim_->Signal(SIGUSR1);  // board reset (as DTR): the daemon must assume the chips lost their state
+  pty_.sim->Signal(
+      SIGUSR1);  // board reset (as DTR): the daemon must assume the chips lost their state
   // While the board reboots, telemetry stops: 0x7500 may come first (error register bit 4 then
   // stays set in the 0x5000 EMCY: 081#0050110000000000 instead of 081#0050010000000000).
   bool fault = false, emcy5000 = false;
@@ -136,7 +123,7 @@ TEST_F(SerialFaultsTest, Lm629CommandError_EmcyFF80_ThenFaultReset) {
   // repeated (at most 5 times) until the drive reports it.
   std::string missing;
   for (int attempt = 0; attempt < 5; ++attempt) {
-    sim_->Signal(SIGRTMIN);
+    pty_.sim->Signal(SIGRTMIN);
     missing = WaitForAll({"081#80FF810000000000", kFault}, 3s);
     if (missing.empty())
       break;

@@ -27,33 +27,13 @@ constexpr char kIface[] = "vcan0";
 class SerialDriveTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    // The VM's /tmp is private to it, and the repo (with the build dir) is writable: the pty
-    // symlink lives under the build dir.
-    dir_ = std::string(GW_BIN_DIR) + "/../gatewayd_serial_test." + std::to_string(::getpid());
-    ::mkdir(dir_.c_str(), 0700);
-    const std::string tty = dir_ + "/tty";
-    sim_ = std::make_unique<Subprocess>(
-        std::vector<std::string>{std::string(GW_BIN_DIR) + "/lm629-sim",
-                                 "--link",
-                                 tty,
-                                 "--chips",
-                                 "2",
-                                 "--baud",
-                                 "1000000"},
-        /*merge_stderr=*/true);
-    const auto banner = sim_->ReadLine(20s);
-    ASSERT_TRUE(banner.has_value());
-    ASSERT_NE(banner->find("lm629-sim: pty"), std::string::npos) << *banner;
+    std::string error;
+    pty_ = testsupport::StartLm629Sim(
+        GW_BIN_DIR, "gatewayd_serial_test", {"--chips", "2", "--baud", "1000000"}, &error);
+    ASSERT_TRUE(pty_.sim) << error;
     gw_ = std::make_unique<Subprocess>(
-        std::vector<std::string>{std::string(GW_BIN_DIR) + "/tvs-gatewayd",
-                                 "--can",
-                                 kIface,
-                                 "--node-id",
-                                 "1",
-                                 "--heartbeat-ms",
-                                 "0",
-                                 "--backend",
-                                 "serial:" + tty + "@1000000"},
+        testsupport::GatewaydArgv(
+            GW_BIN_DIR, kIface, {"--backend", "serial:" + pty_.tty + "@1000000"}),
         /*merge_stderr=*/true);
     ASSERT_EQ(dump_.NextStartingWith("701#", 10s), "701#00");
     // Node 2 boots once the device's hello reported two chips.
@@ -64,9 +44,9 @@ class SerialDriveTest : public ::testing::Test {
       if (gw_)
         (void)DaemonLogs("(no such line)", 3s);
       std::fprintf(stderr, "tvs-gatewayd said:\n%s", log_.c_str());
-      if (sim_) {
-        sim_->Signal(SIGTERM);
-        while (auto line = sim_->ReadLine(3s))
+      if (pty_.sim) {
+        pty_.sim->Signal(SIGTERM);
+        while (auto line = pty_.sim->ReadLine(3s))
           std::fprintf(stderr, "lm629-sim: %s\n", line->c_str());
       }
     }
@@ -74,11 +54,11 @@ class SerialDriveTest : public ::testing::Test {
       gw_->Signal(SIGTERM);
       (void)gw_->Wait(10s);
     }
-    if (sim_) {
-      sim_->Signal(SIGTERM);
-      (void)sim_->Wait(10s);
+    if (pty_.sim) {
+      pty_.sim->Signal(SIGTERM);
+      (void)pty_.sim->Wait(10s);
     }
-    ::rmdir(dir_.c_str());
+    pty_.Remove();
   }
   std::string Sdo(int node, const std::string& data) {
     const std::string tx = "60" + std::to_string(node) + "#" + data;
@@ -110,10 +90,9 @@ class SerialDriveTest : public ::testing::Test {
     return false;
   }
 
-  std::string dir_;
   std::string log_;
   Candump dump_{kIface};
-  std::unique_ptr<Subprocess> sim_;
+  testsupport::Lm629SimPty pty_;
   std::unique_ptr<Subprocess> gw_;
 };
 
