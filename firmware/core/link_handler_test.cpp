@@ -244,6 +244,12 @@ class TelemetryTest : public OneChipLinkHandlerTest {
  protected:
   // One sample's reads: RDRP 00007E00, RDDP 00001000, RDRV FFFF, RDSIGS 0500.
   void ScriptOneSample() { ScriptSample(0, "00 00 7E 00 00 00 10 00 FF FF 05 00"); }
+  // Telemetry control "on, 100 Hz" (sequence 5) at device time 0: its reply and the first
+  // sample (taken at once) are consumed; the next slot is at 10000 µs.
+  void EnableTelemetry100HzAtZero() {
+    hal_.now_us = 0;
+    ExchangeContents(Framed("01 04 05 01 00 64"));
+  }
 };
 
 TEST_F(TelemetryTest, Enable100Hz_RepliesGoldenThenSendsFirstSampleAtOnce) {
@@ -271,8 +277,7 @@ TEST_F(TelemetryTest, UnreadScript_IsReportedByFinalize) {
 TEST_F(TelemetryTest, SamplesFollowThePeriodWithCountersAndSequence) {
   ScriptOneSample();
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.now_us = 9999;
   EXPECT_TRUE(ExchangeContents({}).empty());
   hal_.now_us = 10000;
@@ -289,8 +294,7 @@ TEST_F(TelemetryTest, LateLoop_SkipsMissedSlotsInsteadOfBursting) {
   ScriptOneSample();
   ScriptOneSample();
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.now_us = 35000;  // 3.5 periods late
   EXPECT_EQ(ExchangeContents({}).size(), 1u);
   EXPECT_EQ(ExchangeContents({}).size(), 0u);
@@ -310,8 +314,7 @@ TEST_F(TelemetryTest, StuckChip_SampleCarriesBusyTimeoutError) {
 TEST_F(TelemetryTest, RequestPendingWhenTelemetryDue_IsAnsweredFirst) {
   ScriptOneSample();
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.now_us = 10000;
   const auto sent = ExchangeContents(Framed("01 03 06 00"));
   ASSERT_EQ(sent.size(), 2u);
@@ -321,8 +324,7 @@ TEST_F(TelemetryTest, RequestPendingWhenTelemetryDue_IsAnsweredFirst) {
 
 TEST_F(TelemetryTest, RequestArrivingDuringSample_IsServedBetweenTwoRegisterReads) {
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.ClearEvents();
   // The next sample's RDRP, then the request's RDRP, then the rest of the sample.
   ScriptSample(0, "00 00 7E 00");
@@ -344,8 +346,7 @@ TEST_F(TelemetryTest, RequestArrivingDuringSample_IsServedBetweenTwoRegisterRead
 
 TEST_F(TelemetryTest, HelloDuringSample_DropsTheSample) {
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   ScriptSample(0, "00 00 7E 00");  // read before the hello is through; the rest is not read
   hal_.now_us = 10000;
   hal_.uart_rx_from_us = 10003;
@@ -359,8 +360,7 @@ TEST_F(TelemetryTest, HelloDuringSample_DropsTheSample) {
 
 TEST_F(TelemetryTest, RequestArrivingWhenTelemetryDue_SampleWaitsForItsReply) {
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.ClearEvents();
   hal_.now_us = 10000;  // telemetry due, and the first 5 bytes of an RDRP request are in
   EXPECT_TRUE(ExchangeContents(FromHex("7E 01 02 02 00")).empty());
@@ -378,8 +378,7 @@ TEST_F(TelemetryTest, RequestArrivingWhenTelemetryDue_SampleWaitsForItsReply) {
 TEST_F(TelemetryTest, StalePartialFrame_HoldsTelemetryForThreeByteTimesOnly) {
   ScriptOneSample();
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   hal_.now_us = 10000;
   EXPECT_TRUE(ExchangeContents(FromHex("7E 01 02")).empty());  // noise, or a sender that paused
   hal_.now_us = 10000 + 31;                                    // 3 byte times at 1 Mbaud = 30 µs
@@ -424,8 +423,7 @@ TEST(LinkHandler, RequestStartsArrivingDuringSample_TelemetryFrameWaitsForTheRep
 
 TEST_F(TelemetryTest, Disable_StopsSamples) {
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   EXPECT_EQ(ExchangeContents(Framed("01 04 06 00 00 64")),
             std::vector<std::string>{"01 84 06 00 00 64"});
   hal_.now_us = 50000;
@@ -434,8 +432,7 @@ TEST_F(TelemetryTest, Disable_StopsSamples) {
 
 TEST_F(TelemetryTest, Hello_StopsTelemetry) {
   ScriptOneSample();
-  hal_.now_us = 0;
-  ExchangeContents(Framed("01 04 05 01 00 64"));
+  EnableTelemetry100HzAtZero();
   ExchangeContents(Framed("01 01 07"));
   EXPECT_FALSE(handler_.telemetry_enabled());
   hal_.now_us = 50000;
