@@ -2,6 +2,11 @@
 add_executable(can-storm-bench can_storm_bench.cpp)
 target_link_libraries(can-storm-bench PRIVATE gw_sys gw_test_support)
 
+# tools/check-links (the links gate of tools/test) on small trees: it passes a good one and
+# fails a dead file, an escape from the root, a dead anchor, an absolute path, another scheme.
+add_test(NAME check_links_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check-links --self-test)
+set_tests_properties(check_links_self_test PROPERTIES LABELS unit TIMEOUT 60)
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tvsctl/CMakeLists.txt)
   add_subdirectory(tvsctl)
 endif()
