@@ -1,5 +1,6 @@
 # TVS CANopen gateway: top-level build.
-# Dependencies point one way (DESIGN.md "Layout"): protocol <- lm629 <- sim/firmware <- gateway <- tools.
+# Dependencies point one way (docs/architecture.md "Folders"): protocol <- lm629 <- sim/firmware <-
+# gateway <- tools; plot (SVG figures, standard library only) is used by sim and tools.
 cmake_minimum_required(VERSION 3.25)
 project(tvs_gateway VERSION 0.1.0 LANGUAGES C CXX)
 
@@ -32,6 +33,7 @@ include(cmake/GwTesting.cmake)
 
 add_subdirectory(protocol)
 add_subdirectory(lm629)
+add_subdirectory(plot)
 add_subdirectory(sim)
 if(EXISTS ${PROJECT_SOURCE_DIR}/firmware/CMakeLists.txt)
   add_subdirectory(firmware)

@@ -4,7 +4,7 @@
 # firmware/avr/ is AVR-only and left out.
 file(GLOB_RECURSE gw_public_headers CONFIGURE_DEPENDS
   RELATIVE ${PROJECT_SOURCE_DIR}
-  ${PROJECT_SOURCE_DIR}/protocol/*.h ${PROJECT_SOURCE_DIR}/lm629/*.h
+  ${PROJECT_SOURCE_DIR}/protocol/*.h ${PROJECT_SOURCE_DIR}/lm629/*.h ${PROJECT_SOURCE_DIR}/plot/*.h
   ${PROJECT_SOURCE_DIR}/sim/*.h ${PROJECT_SOURCE_DIR}/gateway/*.h
   ${PROJECT_SOURCE_DIR}/firmware/core/*.h ${PROJECT_SOURCE_DIR}/tests/support/*.h)
 set(gw_header_tus "")

@@ -14,10 +14,10 @@
 #include <vector>
 
 #include "lm629/error.h"
+#include "plot/svg_plot.h"
 #include "sim/experiment.h"
 #include "sim/plant_params.h"
 #include "sim/pty_mode.h"
-#include "sim/svg_plot.h"
 
 namespace {
 
@@ -138,8 +138,8 @@ bool WriteCsv(const std::string& dir, const MoveResult& r) {
 
 // Run 0 of every move and series, time axis cut 25 % past the longest positioning time (the
 // rest of a record is the settle window, flat by construction).
-tvs::sim::PlotSpec MakePlot(const std::vector<Series>& all) {
-  tvs::sim::PlotSpec spec;
+tvs::plot::PlotSpec MakePlot(const std::vector<Series>& all) {
+  tvs::plot::PlotSpec spec;
   spec.title = "Position against time, run 0 (cf. the paper's Fig. 6)";
   spec.x_label = "time since STT [ms]";
   spec.y_label = "position [% of target angle]";
@@ -157,7 +157,7 @@ tvs::sim::PlotSpec MakePlot(const std::vector<Series>& all) {
       if (r.run != 0) {
         continue;
       }
-      tvs::sim::PlotSeries line;
+      tvs::plot::PlotSeries line;
       char label[96];
       if (r.mode == MoveMode::kStep) {
         std::snprintf(label, sizeof label, "step %g\u00b0", r.target_deg);
@@ -184,8 +184,8 @@ bool EndsWith(const std::string& s, const std::string& suffix) {
          s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-bool WritePlot(const std::string& path, const tvs::sim::PlotSpec& spec) {
-  const std::string svg = tvs::sim::RenderSvg(spec);
+bool WritePlot(const std::string& path, const tvs::plot::PlotSpec& spec) {
+  const std::string svg = tvs::plot::RenderSvg(spec);
   if (EndsWith(path, ".svg")) {
     std::ofstream out(path);
     out << svg;

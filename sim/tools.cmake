@@ -1,22 +1,20 @@
 # sim/tools.cmake (included from sim/CMakeLists.txt after plant.cmake and chip.cmake; owner:
 # experiment): the simulated axis (chip + plant on one time line), the paper's experiment,
-# the SVG plot writer, and the tools built from them: lm629-sim and sim-bench.
+# and the tools built from them: lm629-sim (plots with plot/) and sim-bench.
 add_library(gw_sim_axis STATIC
   axis.cpp
-  experiment.cpp
-  svg_plot.cpp)
+  experiment.cpp)
 target_link_libraries(gw_sim_axis PUBLIC gw_sim_chip gw_sim_plant gw_lm629)
 
 gw_add_gtest(sim_axis_test
   SOURCES axis_test.cpp
           experiment_test.cpp
-          svg_plot_test.cpp
   LIBS gw_sim_axis)
 
 # The lm629-sim tool: the pty mode (gw_sim_pty, sim/link.cmake) and `experiment`.
 find_package(CLI11 REQUIRED)
 add_executable(lm629-sim lm629_sim_main.cpp)
-target_link_libraries(lm629-sim PRIVATE gw_sim_axis gw_sim_pty CLI11::CLI11)
+target_link_libraries(lm629-sim PRIVATE gw_sim_axis gw_sim_pty gw_plot CLI11::CLI11)
 
 # The full 25-move experiment with its acceptance criteria (ExperimentAcceptance.DISABLED_*,
 # skipped by the unit run) as one `slow` CTest test.

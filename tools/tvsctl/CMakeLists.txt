@@ -20,8 +20,8 @@ target_compile_options(gw_tvsctl_core PRIVATE -fno-exceptions)
 
 find_package(CLI11 REQUIRED)
 add_executable(tvsctl main.cpp)
-# gw_sim_axis only for sim/svg_plot (experiment --plot): linked, not copied.
-target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys gw_sim_axis CLI11::CLI11)
+# gw_plot draws experiment --plot (the same writer lm629-sim uses).
+target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys gw_plot CLI11::CLI11)
 
 gw_add_gtest(tvsctl_test
   SOURCES statusword_test.cpp cia402_master_test.cpp eds_names_test.cpp experiment_test.cpp

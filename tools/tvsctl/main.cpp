@@ -22,11 +22,11 @@
 #include <vector>
 
 #include "gateway/socketcan_bus.h"
+#include "plot/svg_plot.h"
 #include "protocol/canopen/emcy.h"
 #include "protocol/canopen/nmt.h"
 #include "protocol/canopen/pdo.h"
 #include "protocol/canopen/sdo_client.h"
-#include "sim/svg_plot.h"
 #include "tools/tvsctl/cia402_master.h"
 #include "tools/tvsctl/eds_names.h"
 #include "tools/tvsctl/experiment.h"
@@ -1143,13 +1143,13 @@ Result<void, Exit> WriteExperimentFiles(const ExperimentOptions& eo,
   }
   if (!eo.plot_file.empty()) {
     // Position in degrees against time from the set-point, one line per move (Fig. 6).
-    sim::PlotSpec spec;
+    plot::PlotSpec spec;
     spec.title = "tvsctl experiment: position after the set-point";
     spec.x_label = "time since set-point [ms]";
     spec.y_label = "position [deg]";
     for (const ExperimentRun& run : runs) {
       for (const MoveMetrics& m : run.moves) {
-        sim::PlotSeries series;
+        plot::PlotSeries series;
         char label[64];
         std::snprintf(label, sizeof label, "node %d %g deg run %d", run.node, m.target_deg, m.run);
         series.label = label;
@@ -1161,7 +1161,7 @@ Result<void, Exit> WriteExperimentFiles(const ExperimentOptions& eo,
       }
     }
     std::ofstream out(eo.plot_file);
-    out << sim::RenderSvg(spec);
+    out << plot::RenderSvg(spec);
     if (!out) {
       return Unexpected(Exit{1, "cannot write " + eo.plot_file});
     }

@@ -1,12 +1,12 @@
-// A small hand-written SVG line-plot writer for the experiment's figures (position against
-// time, like the paper's Fig. 6): axes, "nice" ticks with labels, axis titles, one polyline
+// A small hand-written SVG line-plot writer for the figures of lm629-sim and tvsctl (position
+// against time, like the paper's Fig. 6): axes, "nice" ticks with labels, axis titles, one polyline
 // per series, a legend. No dependencies; the output is deterministic text (golden-tested).
 #pragma once
 
 #include <string>
 #include <vector>
 
-namespace tvs::sim {
+namespace tvs::plot {
 
 struct PlotSeries {
   std::string label;
@@ -32,4 +32,4 @@ std::vector<double> NiceTicks(double lo, double hi, int target_count);
 /// formatting at 2 decimals for coordinates, so the text is stable across runs.
 std::string RenderSvg(const PlotSpec& spec);
 
-}  // namespace tvs::sim
+}  // namespace tvs::plot

@@ -1,8 +1,8 @@
-#include "sim/svg_plot.h"
+#include "plot/svg_plot.h"
 
 #include <gtest/gtest.h>
 
-namespace tvs::sim {
+namespace tvs::plot {
 namespace {
 
 TEST(SvgPlot, NiceTicks_OneTwoFiveSteps) {
@@ -65,4 +65,4 @@ TEST(SvgPlot, RenderSvg_TinyPlot_GoldenText) {
 }
 
 }  // namespace
-}  // namespace tvs::sim
+}  // namespace tvs::plot

@@ -1,11 +1,11 @@
-#include "sim/svg_plot.h"
+#include "plot/svg_plot.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 
-namespace tvs::sim {
+namespace tvs::plot {
 
 namespace {
 
@@ -182,4 +182,4 @@ std::string RenderSvg(const PlotSpec& spec) {
   return out;
 }
 
-}  // namespace tvs::sim
+}  // namespace tvs::plot
