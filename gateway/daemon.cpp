@@ -71,12 +71,48 @@ Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uin
     RefreshFilters();
   };
   cb.on_heartbeat = [a](const protocol::canopen::HeartbeatEvent& ev) {
-    Log(LogLevel::kWarning,
-        "node {}: heartbeat consumer event for node {}",
-        static_cast<int>(a->node_id),
-        static_cast<int>(ev.node_id));
+    using protocol::canopen::HeartbeatEventKind;
+    const int self = static_cast<int>(a->node_id);
+    const int other = static_cast<int>(ev.node_id);
+    switch (ev.kind) {
+      case HeartbeatEventKind::kStarted:  // the normal start, not a fault
+        Log(LogLevel::kInfo,
+            "node {}: first heartbeat from node {} (0x1016:{}): monitoring it",
+            self,
+            other,
+            static_cast<int>(ev.sub));
+        break;
+      case HeartbeatEventKind::kTimeout:
+        Log(LogLevel::kWarning,
+            "node {}: heartbeat of node {} lost (0x1016:{} time passed): EMCY 0x8130, 0x6007 "
+            "reaction",
+            self,
+            other,
+            static_cast<int>(ev.sub));
+        break;
+      case HeartbeatEventKind::kResumed:
+        Log(LogLevel::kInfo, "node {}: heartbeat of node {} is back", self, other);
+        break;
+    }
     if (a->drive)
       a->drive->OnHeartbeat(ev);
+  };
+  cb.on_rpdo_refusal = [a](const protocol::canopen::RpdoWrite& w) {
+    const int self = static_cast<int>(a->node_id);
+    if (w.refused.has_value()) {
+      Log(LogLevel::kWarning,
+          "node {}: RPDO{} entry 0x{:04X}:{:02X} refused (0x{:08X} {}), the PDO's other "
+          "entries were written; EMCY 0x6320 until RPDO{} is taken in full",
+          self,
+          w.rpdo + 1,
+          w.refused->index,
+          w.refused->sub,
+          static_cast<uint32_t>(w.refused->abort),
+          protocol::canopen::Describe(w.refused->abort),
+          w.rpdo + 1);
+    } else {
+      Log(LogLevel::kInfo, "node {}: RPDO{} taken in full again", self, w.rpdo + 1);
+    }
   };
   if (!a->store_path.empty()) {
     const std::string path = a->store_path;

@@ -36,6 +36,11 @@ inline constexpr uint16_t kEmcyPdoTooLong = 0x8220;     // PDO length exceeded
 inline constexpr uint16_t kEmcySyncLength = 0x8240;     // unexpected SYNC data length
 inline constexpr uint16_t kEmcyRpdoTimeout = 0x8250;    // RPDO deadline (event timer) missed
 inline constexpr uint16_t kEmcyCommunication = 0x8100;  // generic communication (SYNC timeout)
+// An RPDO entry whose object refused the value (e.g. an unsupported mode in 0x6060): CiA 301
+// has no code for it; 0x6320 "parameter error" is the one EPOS2/EPOS4 also use. Manufacturer
+// bytes: index (LE), sub-index, RPDO number 1-4, 0. Active until that RPDO is next applied in
+// full (docs/faults.md).
+inline constexpr uint16_t kEmcyPdoValueRefused = 0x6320;
 
 /// An EMCY message: bytes 0-1 error code (LE), 2 error register, 3-7 manufacturer field.
 struct EmcyMessage {

@@ -1,6 +1,7 @@
 #include "protocol/canopen/node.h"
 
 #include <algorithm>
+#include <utility>
 
 #include "protocol/bytes.h"
 
@@ -273,6 +274,9 @@ void Node::ResetCommunication(TimePoint now) {
     }
   }
   hb_consumer_.Disarm();
+  // The PDOs are reloaded: a refusal episode of the old mapping ends with them.
+  if (std::exchange(rpdo_refusing_, {}) != decltype(rpdo_refusing_){})
+    (void)emcy_.Clear(kEmcyPdoValueRefused);
   emcy_.ResetCommunication(od_.Get<uint32_t>(0x1014, 0), od_.Get<uint16_t>(0x1015, 0));
   sync_.ResetCommunication(
       od_.Get<uint32_t>(0x1005, 0), od_.Get<uint32_t>(0x1006, 0), od_.Get<uint8_t>(0x1019, 0));
@@ -351,7 +355,9 @@ void Node::OnPdoFrame(const CanFrame& frame, TimePoint now) {
     (void)pdo_.OnRemoteRequest(frame, now, pending_);
     return;
   }
-  switch (pdo_.OnFrame(frame, now)) {
+  const RpdoOutcome outcome = pdo_.OnFrame(frame, now);
+  ReportRpdoWrites();
+  switch (outcome) {
     case RpdoOutcome::kNotRpdo:
       return;
     case RpdoOutcome::kTooShort:
@@ -376,6 +382,33 @@ void Node::OnPdoFrame(const CanFrame& frame, TimePoint now) {
   }
 }
 
+// A refused entry must not vanish silently (ros2_canopen sends 0x6060 = 0 in every RPDO1
+// until its first mode switch): EMCY 0x6320 and the callback once per episode, not per frame
+// (a 10 ms master would send 100 EMCY/s), cleared when the RPDO is next applied in full.
+void Node::ReportRpdoWrites() {
+  for (const RpdoWrite& w : pdo_.rpdo_writes()) {
+    bool& refusing = rpdo_refusing_[w.rpdo];
+    if (w.refused.has_value() == refusing)
+      continue;
+    refusing = w.refused.has_value();
+    if (refusing) {
+      const std::array<uint8_t, 5> where = {static_cast<uint8_t>(w.refused->index),
+                                            static_cast<uint8_t>(w.refused->index >> 8),
+                                            w.refused->sub,
+                                            static_cast<uint8_t>(w.rpdo + 1),
+                                            0};
+      if (emcy_.Raise(kEmcyPdoValueRefused, kErrDeviceProfile, where))
+        pdo_.NotifyChanged(0x1001, 0);
+    } else if (std::none_of(
+                   rpdo_refusing_.begin(), rpdo_refusing_.end(), [](bool b) { return b; })) {
+      (void)ClearInternal(kEmcyPdoValueRefused);
+    }
+    if (callbacks_.on_rpdo_refusal)
+      callbacks_.on_rpdo_refusal(w);
+  }
+  pdo_.ClearRpdoWrites();
+}
+
 void Node::OnFrame(const CanFrame& frame, TimePoint now) {
   now_ = now;
   const NmtState state = nmt_.state();
@@ -397,8 +430,10 @@ void Node::OnFrame(const CanFrame& frame, TimePoint now) {
     auto sync = sync_.OnFrame(frame, now);
     if (sync) {
       (void)ClearInternal(kEmcyCommunication);
-      if (state == NmtState::kOperational)
+      if (state == NmtState::kOperational) {
         pdo_.OnSync(sync->counter, now, pending_);
+        ReportRpdoWrites();
+      }
       if (callbacks_.on_sync)
         callbacks_.on_sync(sync->counter, now);
     } else if (sync.error() == SyncError::kWrongLength) {

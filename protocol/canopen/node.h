@@ -66,6 +66,10 @@ struct NodeCallbacks {
   std::function<bool(std::span<const uint8_t> blob)> on_store;
   /// 0x1011 "load": forget the persisted blob (defaults apply at the next reset).
   std::function<bool()> on_restore_defaults;
+  /// An RPDO entry was refused (w.refused set: the first refusal of an episode, when EMCY
+  /// 0x6320 is raised) or that RPDO was applied in full again after refusals (w.refused
+  /// empty: the episode ended; 0x6320 clears once no RPDO is in one). For the log.
+  std::function<void(const RpdoWrite& w)> on_rpdo_refusal;
 };
 
 class Node {
@@ -128,6 +132,7 @@ class Node {
   std::vector<StoredRecord> CollectStorable() const;
   bool IsStorable(const OdEntry& e) const;
   void OnPdoFrame(const CanFrame& frame, TimePoint now);
+  void ReportRpdoWrites();
   void ApplyCommunicationErrorBehaviour(TimePoint now);
   bool RaiseInternal(uint16_t code, uint8_t register_bits);
   bool ClearInternal(uint16_t code);
@@ -146,8 +151,9 @@ class Node {
   PdoEngine pdo_;
   SdoServer sdo_;
   std::optional<std::vector<StoredRecord>> stored_;
-  TimePoint now_{};                // time of the event being processed (for hooks)
-  std::vector<CanFrame> pending_;  // frames produced while processing one event
+  TimePoint now_{};                              // time of the event being processed (for hooks)
+  std::vector<CanFrame> pending_;                // frames produced while processing one event
+  std::array<bool, kPdoCount> rpdo_refusing_{};  // RPDO n is in a refusal episode (0x6320)
 };
 
 }  // namespace tvs::protocol::canopen

@@ -218,10 +218,10 @@ Result<CanFrame, SdoAbort> PackPdo(const ObjectDictionary& od,
   return f;
 }
 
-Result<void, SdoAbort> UnpackPdo(ObjectDictionary& od,
-                                 const PdoMapping& mapping,
-                                 std::span<const uint8_t> data) {
-  Result<void, SdoAbort> first_error;
+Result<void, RefusedPdoEntry> UnpackPdo(ObjectDictionary& od,
+                                        const PdoMapping& mapping,
+                                        std::span<const uint8_t> data) {
+  Result<void, RefusedPdoEntry> first_error;
   size_t pos = 0;
   for (uint8_t i = 0; i < mapping.count; ++i) {
     const PdoMapEntry m = PdoMapEntry::Decode(mapping.entries[i]);
@@ -230,7 +230,7 @@ Result<void, SdoAbort> UnpackPdo(ObjectDictionary& od,
     if (!m.is_dummy()) {
       auto r = od.Write(m.index, m.sub, data.subspan(pos, n));
       if (!r && first_error)
-        first_error = r;
+        first_error = Unexpected(RefusedPdoEntry{m.index, m.sub, r.error()});
     }
     pos += n;
   }
@@ -398,12 +398,24 @@ RpdoOutcome PdoEngine::OnFrame(const CanFrame& frame, TimePoint now) {
       r.sync_buffer = frame.data;
       return too_long ? RpdoOutcome::kTooLong : RpdoOutcome::kBuffered;
     }
-    auto written = UnpackPdo(od_, r.mapping, std::span<const uint8_t>(frame.data.data(), r.length));
-    if (!written)
+    Unpack(r, std::span<const uint8_t>(frame.data.data(), r.length));
+    if (rpdo_writes_[rpdo_write_count_ - 1].refused)
       return RpdoOutcome::kWriteRefused;
     return too_long ? RpdoOutcome::kTooLong : RpdoOutcome::kApplied;
   }
   return RpdoOutcome::kNotRpdo;
+}
+
+void PdoEngine::Unpack(Rpdo& r, std::span<const uint8_t> data) {
+  auto written = UnpackPdo(od_, r.mapping, data);
+  RpdoWrite w;
+  w.rpdo = static_cast<uint8_t>(&r - rpdo_.data());
+  if (!written)
+    w.refused = written.error();
+  // One slot per RPDO is enough between two ClearRpdoWrites() (each RPDO unpacks at most once
+  // per frame or SYNC); the last slot is reused if the Node did not drain them.
+  rpdo_writes_[std::min<size_t>(rpdo_write_count_, kPdoCount - 1)] = w;
+  rpdo_write_count_ = static_cast<uint8_t>(std::min<size_t>(rpdo_write_count_ + 1u, kPdoCount));
 }
 
 void PdoEngine::Send(Tpdo& t, TimePoint now, std::vector<CanFrame>& out) {
@@ -423,7 +435,7 @@ void PdoEngine::OnSync(std::optional<uint8_t> counter, TimePoint now, std::vecto
   for (Rpdo& r : rpdo_) {
     if (!r.comm.valid() || !r.sync_buffer)
       continue;
-    (void)UnpackPdo(od_, r.mapping, std::span<const uint8_t>(r.sync_buffer->data(), r.length));
+    Unpack(r, std::span<const uint8_t>(r.sync_buffer->data(), r.length));
     r.sync_buffer.reset();
   }
   for (Tpdo& t : tpdo_) {

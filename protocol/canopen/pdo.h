@@ -97,13 +97,29 @@ Result<CanFrame, SdoAbort> PackPdo(const ObjectDictionary& od,
                                    const PdoMapping& mapping,
                                    uint32_t can_id);
 
+/// The first mapped entry of an RPDO that refused its value, and why.
+struct RefusedPdoEntry {
+  uint16_t index = 0;
+  uint8_t sub = 0;
+  SdoAbort abort = SdoAbort::kGeneral;
+  friend bool operator==(const RefusedPdoEntry&, const RefusedPdoEntry&) = default;
+};
+
 /// Writes `data` to the mapped objects through od.Write() (write hooks run), skipping dummy
 /// entries. The caller has checked the length (see PdoEngine::OnFrame): `data` must hold at
 /// least the mapped length (GW_CHECK). Every entry is written even if an earlier one fails;
-/// returns the first error (kReadOnly, a hook's error...).
-Result<void, SdoAbort> UnpackPdo(ObjectDictionary& od,
-                                 const PdoMapping& mapping,
-                                 std::span<const uint8_t> data);
+/// returns the first entry refused (kReadOnly, a hook's error...).
+Result<void, RefusedPdoEntry> UnpackPdo(ObjectDictionary& od,
+                                        const PdoMapping& mapping,
+                                        std::span<const uint8_t> data);
+
+/// What became of one received RPDO's writes (PdoEngine::rpdo_writes()): applied in full, or
+/// the first entry an object refused (the other entries were still written).
+struct RpdoWrite {
+  uint8_t rpdo = 0;  // 0-based: 0 = RPDO1 (0x1400/0x1600)
+  std::optional<RefusedPdoEntry> refused;
+  friend bool operator==(const RpdoWrite&, const RpdoWrite&) = default;
+};
 
 /// Communication parameter record (0x1400+n / 0x1800+n).
 struct PdoCommParameter {
@@ -148,6 +164,7 @@ enum class RpdoOutcome : uint8_t {
   kTooShort,      // DLC below the mapped length: nothing written, EMCY 0x8210
   kTooLong,       // DLC above the mapped length: the first bytes are used, EMCY 0x8220
   kWriteRefused,  // an object refused the value (hook / access); other entries were written
+                  // (which one and why: PdoEngine::rpdo_writes())
 };
 
 /// The PDO engine of one node. Time comes in as arguments; frames go out into `out`.
@@ -184,6 +201,14 @@ class PdoEngine {
 
   /// Offers a received frame to the RPDOs.
   RpdoOutcome OnFrame(const CanFrame& frame, TimePoint now);
+
+  /// The RPDOs unpacked since ClearRpdoWrites() (by OnFrame: at most one; by OnSync: one per
+  /// buffered synchronous RPDO), so the Node can report refused entries (EMCY 0x6320) and
+  /// clear the report once the RPDO is applied in full. No heap: a fixed slot per RPDO.
+  std::span<const RpdoWrite> rpdo_writes() const {
+    return std::span<const RpdoWrite>(rpdo_writes_.data(), rpdo_write_count_);
+  }
+  void ClearRpdoWrites() { rpdo_write_count_ = 0; }
 
   /// SYNC: applies buffered synchronous RPDOs, then sends synchronous TPDOs (type 0 with a
   /// pending event; 1-240 every n-th SYNC, first at SYNC start value when the counter is
@@ -246,9 +271,13 @@ class PdoEngine {
   void RestartTpdo(Tpdo& t, TimePoint now);
   TimePoint InhibitEnd(const Tpdo& t) const;
 
+  void Unpack(Rpdo& r, std::span<const uint8_t> data);
+
   ObjectDictionary& od_;
   std::array<Rpdo, kPdoCount> rpdo_{};
   std::array<Tpdo, kPdoCount> tpdo_{};
+  std::array<RpdoWrite, kPdoCount> rpdo_writes_{};
+  uint8_t rpdo_write_count_ = 0;
 };
 
 }  // namespace tvs::protocol::canopen

@@ -1,5 +1,6 @@
 #include "protocol/canopen/pdo.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -13,6 +14,8 @@ namespace {
 
 using std::chrono::microseconds;
 using std::chrono::milliseconds;
+using ::testing::ElementsAre;
+using ::testing::IsEmpty;
 using ::tvs::testing::IsError;
 using ::tvs::testing::IsOk;
 using ::tvs::testing::IsOkAndHolds;
@@ -280,6 +283,30 @@ TEST_F(PdoTest, Rpdo_WritesThroughHooks_RefusalReported) {
   EXPECT_EQ(seen, (std::vector<uint16_t>{0x000F, 0x00FF}));
   EXPECT_EQ(od_.Get<uint16_t>(0x6040, 0), 0x000F);  // refused: unchanged
   EXPECT_EQ(od_.Get<int32_t>(0x607A, 0), 2000);     // the other entry is still written
+}
+
+// Which entry was refused and why reaches the Node (EMCY 0x6320), for event-driven RPDOs at
+// once and for synchronous ones at the SYNC that applies them; one report per RPDO unpacked.
+TEST_F(PdoTest, RpdoWrites_ReportFirstRefusedEntryEventAndSync) {
+  Map(0x1400, 0x205, 255, {0x60400010, 0x60600008});
+  Map(0x1401, 0x305, 1, {0x607A0020, 0x60600008});
+  od_.SetWriteHook(0x6060, 0, [](const OdEntry&, std::span<const uint8_t> v) {
+    return v[0] == 2 ? Result<void, SdoAbort>(Unexpected(SdoAbort::kInvalidValue))
+                     : Result<void, SdoAbort>{};
+  });
+  EXPECT_EQ(engine_.OnFrame(Frame("205#0F0001"), At(0)), RpdoOutcome::kApplied);
+  EXPECT_THAT(engine_.rpdo_writes(), ElementsAre(RpdoWrite{0, std::nullopt}));
+  engine_.ClearRpdoWrites();
+  EXPECT_EQ(engine_.OnFrame(Frame("205#0F0002"), At(1)), RpdoOutcome::kWriteRefused);
+  EXPECT_THAT(engine_.rpdo_writes(),
+              ElementsAre(RpdoWrite{0, RefusedPdoEntry{0x6060, 0, SdoAbort::kInvalidValue}}));
+  engine_.ClearRpdoWrites();
+  EXPECT_EQ(engine_.OnFrame(Frame("305#E803000002"), At(2)), RpdoOutcome::kBuffered);
+  EXPECT_THAT(engine_.rpdo_writes(), IsEmpty());  // nothing written yet
+  engine_.OnSync(std::nullopt, At(3), out_);
+  EXPECT_THAT(engine_.rpdo_writes(),
+              ElementsAre(RpdoWrite{1, RefusedPdoEntry{0x6060, 0, SdoAbort::kInvalidValue}}));
+  EXPECT_EQ(od_.Get<int32_t>(0x607A, 0), 1000);
 }
 
 TEST_F(PdoTest, EnterOperational_SendsEventDrivenOnce) {
