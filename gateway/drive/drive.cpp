@@ -29,6 +29,7 @@ constexpr double kI32Max = 2147483647.0;
 constexpr uint32_t kFollowingErrorOff = 0xFFFFFFFFu;
 /// 0x6502: bit 0 profile position, bit 2 profile velocity, bit 5 homing (reference §2.5).
 constexpr uint32_t kSupportedModes = 0x00000025;
+constexpr int8_t kModeNone = 0;
 constexpr int8_t kModeProfilePosition = 1;
 constexpr int8_t kModeProfileVelocity = 3;
 constexpr int8_t kModeHoming = 6;
@@ -336,6 +337,11 @@ V Drive::Get(uint16_t index, uint8_t sub) const {
 
 bool Drive::Locked(uint16_t index) const { return locked_.count(index) != 0; }
 
+bool Drive::SameAsStored(const OdEntry& e, std::span<const uint8_t> v) const {
+  const auto stored = node_->od().Read(e.index, e.sub);
+  return stored.has_value() && std::equal(stored->begin(), stored->end(), v.begin(), v.end());
+}
+
 void Drive::HookWrite(uint16_t index, uint8_t sub, protocol::canopen::OdWriteHook hook) {
   od().SetWriteHook(index,
                     sub,
@@ -359,6 +365,7 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
     now_ = std::max(now_, at);
     switch (kind) {
       case AxisEventKind::kChipReset:
+        BeginOriginChange();  // its counter restarted at 0 at some moment before this event
         chip_initialized_ = false;
         loaded_acceleration_word_.reset();
         ForgetSetPointTrajectory();
@@ -368,6 +375,7 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
         break;
       case AxisEventKind::kLinkLost:
         link_up_ = false;
+        velocity_history_.clear();   // the board may reset before it is back
         ForgetSetPointTrajectory();  // the device may reset the chips before it is back
         if (chip_initialized_)
           RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
@@ -421,7 +429,10 @@ void Drive::InstallHooks() {
   HookWrite(
       0x6060, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
         const int8_t m = Decode<int8_t>(v);
-        if (m != kModeProfilePosition && m != kModeProfileVelocity && m != kModeHoming)
+        // 0 = "no mode": ros2_canopen sends it in RPDO1 from activation until its first mode
+        // switch (and after homing), and enables the drive in it (docs/cia402.md).
+        if (m != kModeNone && m != kModeProfilePosition && m != kModeProfileVelocity &&
+            m != kModeHoming)
           return Unexpected(SdoAbort::kInvalidValue);
         if (m != mode_) {
           if (sm_.state() == PowerState::kOperationEnabled && Moving())
@@ -430,6 +441,10 @@ void Drive::InstallHooks() {
           ResetModeState();
           halted_ = halted;
           mode_ = m;
+          // Entering homing shows "not started" (bit 12 clear), never an earlier run's
+          // "attained": with it a master's start/attained checks pass without homing.
+          if (m == kModeHoming && homing_ == Homing::kAttained)
+            homing_ = Homing::kIdle;
           // 0x6061 follows at once (python canopen polls it for 0.5 s).
           od().Set<int8_t>(0x6061, 0, m);
           if (m == kModeProfileVelocity)
@@ -444,13 +459,15 @@ void Drive::InstallHooks() {
               const uint32_t w = Decode<uint32_t>(v);
               if (w != kFollowingErrorOff && w > lm629::kMaxPositionErrorThreshold)
                 return Unexpected(SdoAbort::kValueTooHigh);  // LPES holds 0..7FFFh
-              threshold_dirty_ = true;
+              if (w != Get<uint32_t>(0x6065))
+                threshold_dirty_ = true;
               return {};
             }));
   // Safety parameters that only mark the chip's copy dirty (sent from Tick).
   auto filter_param =
-      safety([this](const OdEntry&, std::span<const uint8_t>) -> Result<void, SdoAbort> {
-        filter_dirty_ = true;
+      safety([this](const OdEntry& e, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
+        if (!SameAsStored(e, v))
+          filter_dirty_ = true;
         return {};
       });
   for (uint8_t s = 1; s <= 5; ++s)
@@ -515,8 +532,12 @@ void Drive::InstallHooks() {
         if (magnitude > Get<uint32_t>(0x607F) ||
             !units_.VelocityCommandFromRpm(static_cast<double>(rpm)).has_value())
           return Unexpected(rpm < 0 ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh);
-        // PVM applies a new target at once (reference §2.6) from the next Tick.
-        velocity_dirty_ = true;
+        // PVM applies a new target at once from the next Tick. The value the chip already runs
+        // (ros2_canopen rewrites 0x60FF every 10 ms) changes nothing: no batch, and the
+        // velocity window timer of bit 10 keeps running.
+        if (!running_velocity_rpm_.has_value() ||
+            *running_velocity_rpm_ != static_cast<double>(rpm))
+          velocity_dirty_ = true;
         return {};
       });
   HookWrite(0x6098, 0, [](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
@@ -564,6 +585,7 @@ lm629::FilterParams Drive::Filter() const {
 
 void Drive::StartInit() {
   init_in_flight_ = true;
+  BeginOriginChange();         // RESET zeroes the chip's position counter
   ForgetSetPointTrajectory();  // the reset clears the trajectory registers
   auto ok = std::make_shared<bool>(true);
   Submit(lm629::MakeResetBatch(), [ok](Result<lm629::BusReply, lm629::Lm629Error> r) {
@@ -592,6 +614,7 @@ void Drive::StartInit() {
 
 void Drive::OnInitDone(bool ok) {
   init_in_flight_ = false;
+  EndOriginChange();
   if (!ok) {
     init_retry_at_ = now_ + config_.init_retry;
     return;
@@ -955,6 +978,12 @@ bool Drive::Moving() const {
 void Drive::ModeSpecific(uint16_t cw, uint16_t previous_cw) {
   const bool halt = (cw & kCwHalt) != 0;
   const bool new_set_point_edge = (cw & kCwNewSetPoint) != 0 && (previous_cw & kCwNewSetPoint) == 0;
+  if (mode_ == kModeNone) {
+    // No mode: the servo holds the position it was enabled at and set-points do nothing.
+    // Halt is remembered (no stop to run) so a switch to a mode with halt set stays halted.
+    halted_ = halt;
+    return;
+  }
   if (halt && !halted_) {
     halted_ = true;
     active_.reset();
@@ -1137,8 +1166,10 @@ void Drive::StartHoming() {
     StartIndexHoming(method == 34);
     return;
   }
+  BeginOriginChange();  // DFH zeroes the chip's position counter
   Submit(lm629::MakeSimpleCommandBatch(lm629::Lm629Command::kDefineHome),
          [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+           EndOriginChange();
            if (homing_ != Homing::kInProgress)
              return;
            if (!r.has_value()) {
@@ -1242,6 +1273,18 @@ bool Drive::TelemetryFresh() const {
   return false;
 }
 
+void Drive::BeginOriginChange() {
+  origin_change_in_flight_ = true;
+  velocity_history_.clear();
+}
+
+void Drive::EndOriginChange() {
+  origin_change_in_flight_ = false;
+  velocity_history_.clear();
+  const std::optional<AxisTelemetry> t = axis_.telemetry();
+  velocity_epoch_sequence_ = t ? t->sequence + 1 : 0;
+}
+
 void Drive::UpdateFromTelemetry() {
   const Duration age = axis_.TelemetryAge(now_);
   const auto age_ms = std::chrono::duration_cast<std::chrono::milliseconds>(age).count();
@@ -1272,8 +1315,10 @@ void Drive::UpdateFromTelemetry() {
   if (!t.has_value() || (last_telemetry_ && last_telemetry_->sequence == t->sequence))
     return;
   // 0x606C / 0x6069: the real position's slope over the snapshots of the last 10 ms (one
-  // 2 ms difference is too coarse: 1 count = 14.6 rpm, and the servo's ripple shows).
-  velocity_history_.emplace_back(t->sampled_at, t->real_position_counts);
+  // 2 ms difference is too coarse: 1 count = 14.6 rpm, and the servo's ripple shows), only
+  // from snapshots of one position origin (BeginOriginChange).
+  if (!origin_change_in_flight_ && t->sequence > velocity_epoch_sequence_)
+    velocity_history_.emplace_back(t->sampled_at, t->real_position_counts);
   while (velocity_history_.size() > 2 &&
          t->sampled_at - velocity_history_[1].first >= std::chrono::milliseconds(10))
     velocity_history_.pop_front();

@@ -155,6 +155,9 @@ class Drive {
   void InstallHooks();
   void HookWrite(uint16_t index, uint8_t sub, protocol::canopen::OdWriteHook hook);
   bool Locked(uint16_t index) const;
+  /// True if `v` is the value the row holds already (a master re-sending it every cycle): such
+  /// a write must not touch the chip or restart a window timer.
+  bool SameAsStored(const protocol::canopen::OdEntry& e, std::span<const uint8_t> v) const;
 
   // Chip operations.
   void Submit(const lm629::BusBatch& batch, AxisBackend::Completion done);
@@ -197,6 +200,13 @@ class Drive {
   void FinishIndexHoming();
 
   // Telemetry.
+  /// The chip's position origin is about to change (DFH, RESET) or changed at an unknown
+  /// moment (chip reset): 0x606C/0x6069 hold their last value and the velocity history is
+  /// dropped, so no slope is ever taken across two origins.
+  void BeginOriginChange();
+  /// The change is done: velocities are estimated again from snapshots after the next one
+  /// (a snapshot whose reads straddled the change may arrive after its reply, firmware.md).
+  void EndOriginChange();
   void UpdateFromTelemetry();
   void UpdateStatusword();
   bool TelemetryFresh() const;
@@ -281,6 +291,8 @@ class Drive {
   // Derived from telemetry.
   std::optional<AxisTelemetry> last_telemetry_;
   std::deque<std::pair<TimePoint, int32_t>> velocity_history_;  // (sampled_at, real counts)
+  bool origin_change_in_flight_ = false;
+  uint32_t velocity_epoch_sequence_ = 0;  // snapshots up to this one are not used for velocity
   double velocity_actual_rpm_ = 0.0;
   bool following_error_ = false;
 };

@@ -1084,5 +1084,267 @@ TEST(DriveOd, NodeWithDriveRowsAndDefaultPdos_EdsPassesStrictChecker) {
   EXPECT_NE(eds.find("[2623sub3]"), std::string::npos);
 }
 
+// ---------------------------------------------------------------------------------------
+// What robot masters send (docs/masters.md): ros2_canopen's and python canopen's habits.
+// ---------------------------------------------------------------------------------------
+
+// Moves in profile position to `target` and waits for target reached.
+void MoveTo(Rig& rig, int32_t target) {
+  ASSERT_EQ(rig.Write(0x6060, 0, 1, 1), 0u);
+  ASSERT_EQ(rig.Write(0x607A, 0, static_cast<uint32_t>(target), 4), 0u);
+  rig.Controlword(0x2F);  // bit 4 low first: the edge below is a new set-point in any case
+  rig.Controlword(0x3F);
+  rig.Controlword(0x2F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }, milliseconds(8000)));
+  rig.Run(milliseconds(20));
+}
+
+// Velocity objects read straight from the dictionary (what every TPDO2 packs), every ms for
+// `d`; returns the largest |0x606C| (rpm) and |0x6069| (inc/s) seen.
+std::pair<int64_t, int64_t> LargestVelocities(Rig& rig, Duration d) {
+  int64_t rpm = 0;
+  int64_t inc_s = 0;
+  const TimePoint end = rig.now() + d;
+  while (rig.now() < end) {
+    rig.Run(milliseconds(1));
+    rpm = std::max<int64_t>(rpm, std::llabs(rig.node().od().Get<int32_t>(0x606C, 0)));
+    inc_s = std::max<int64_t>(inc_s, std::llabs(rig.node().od().Get<int32_t>(0x6069, 0)));
+  }
+  return {rpm, inc_s};
+}
+
+// One count in the 10 ms velocity window is 1.5 rpm (100 inc/s); the servo's ripple at rest
+// stays well inside 30 rpm. The spike this replaces was -87,894 rpm / -6,000,200 inc/s.
+constexpr int64_t kAtRestRpm = 30;
+constexpr int64_t kAtRestIncPerS = kAtRestRpm * 4096 / 60;
+
+TEST(DriveOrigin, Homing37AfterAMove_VelocityActualNeverSpikes) {
+  Rig rig;
+  rig.Enable();
+  MoveTo(rig, 60000);
+  ASSERT_NEAR(rig.Position(), 60000, 4);
+  ASSERT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  rig.Controlword(0x0F);
+  rig.Controlword(0x1F);  // method 37: the present position is home
+  const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(60));
+  EXPECT_EQ(rig.Statusword() & 0x3400, 0x1400);
+  EXPECT_NEAR(rig.Position(), 0, 2);
+  EXPECT_LE(rpm, kAtRestRpm);
+  EXPECT_LE(inc_s, kAtRestIncPerS);
+}
+
+TEST(DriveOrigin, Homing35WithHomeOffset_VelocityActualNeverSpikes) {
+  Rig rig;
+  rig.Enable();
+  MoveTo(rig, -30000);
+  ASSERT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  ASSERT_EQ(rig.Write(0x6098, 0, 35, 1), 0u);
+  ASSERT_EQ(rig.Write(0x607C, 0, 123456, 4), 0u);
+  rig.Controlword(0x0F);
+  rig.Controlword(0x1F);
+  const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(60));
+  EXPECT_NEAR(rig.Position(), 123456, 2);
+  EXPECT_LE(rpm, kAtRestRpm);
+  EXPECT_LE(inc_s, kAtRestIncPerS);
+}
+
+TEST(DriveOrigin, ChipResetAwayFromZero_VelocityActualNeverSpikes) {
+  Rig rig;
+  rig.Enable();
+  MoveTo(rig, 50000);
+  rig.axis().InjectChipReset();  // the counter restarts at 0; the drive re-initialises
+  const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(100));
+  EXPECT_TRUE(rig.drive().chip_initialized());
+  EXPECT_LE(rpm, kAtRestRpm);
+  EXPECT_LE(inc_s, kAtRestIncPerS);
+}
+
+TEST(DriveOrigin, FollowingErrorRecoveryReinitialisesChip_VelocityActualNeverSpikes) {
+  Rig rig;
+  ASSERT_EQ(rig.Write(0x6065, 0, 50, 4), 0u);  // a tight LPES the move below trips
+  rig.Enable();
+  MoveTo(rig, 40000);
+  ASSERT_EQ(rig.Write(0x6083, 0, 2000000, 4), 0u);
+  ASSERT_EQ(rig.Write(0x6084, 0, 2000000, 4), 0u);
+  ASSERT_EQ(rig.Write(0x6081, 0, 9000, 4), 0u);
+  ASSERT_EQ(rig.Write(0x607A, 0, 0, 4), 0u);
+  rig.Controlword(0x3F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x4F) == 0x08; }));  // fault
+  rig.Run(milliseconds(300));  // coasts to rest, motor off
+  rig.Controlword(0x80);       // fault reset: the chip is reset, 0x6064 carried over
+  const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(100));
+  EXPECT_EQ(rig.Statusword() & 0x4F, 0x40);  // switch on disabled
+  EXPECT_LE(rpm, kAtRestRpm);
+  EXPECT_LE(inc_s, kAtRestIncPerS);
+}
+
+TEST(DriveMasters, ProfileVelocity_SameTargetEvery10ms_NoChipBatchTargetReachedStays) {
+  Rig rig;
+  ASSERT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);
+  ASSERT_EQ(rig.Write(0x60FF, 0, 300, 4), 0u);
+  rig.Enable();
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  rig.recorder().clear();
+  const uint32_t batches_before = rig.Read(kObjLinkStatistics, 1);
+  int reached_ms = 0;
+  for (int tick = 0; tick < 150; ++tick) {  // 1.5 s of ros2_canopen's PV loop
+    ASSERT_EQ(rig.Write(0x60FF, 0, 300, 4), 0u);
+    rig.Controlword(0x0F);
+    for (int ms = 0; ms < 10; ++ms) {
+      rig.Run(milliseconds(1));
+      reached_ms += (rig.Statusword() & 0x0400) != 0 ? 1 : 0;
+    }
+  }
+  EXPECT_THAT(rig.recorder().batches(), ::testing::IsEmpty());
+  EXPECT_EQ(rig.Read(kObjLinkStatistics, 1), batches_before);
+  EXPECT_EQ(reached_ms, 1500);
+  // A different value still applies at once.
+  ASSERT_EQ(rig.Write(0x60FF, 0, 600, 4), 0u);
+  rig.Run(milliseconds(1));
+  EXPECT_EQ(rig.recorder().batches().size(), 1u);
+}
+
+TEST(DriveMasters, Gains_SameValueRewritten_NoFilterReload) {
+  Rig rig;
+  rig.recorder().clear();
+  ASSERT_EQ(rig.Write(0x60FB, 1, 1000, 2), 0u);  // the default kp
+  ASSERT_EQ(rig.Write(kObjIntegrationLimit, 0, 2000, 2), 0u);
+  ASSERT_EQ(rig.Write(0x6065, 0, 2000, 4), 0u);
+  rig.Run(milliseconds(5));
+  EXPECT_THAT(rig.recorder().batches(), ::testing::IsEmpty());
+  ASSERT_EQ(rig.Write(0x60FB, 1, 900, 2), 0u);
+  rig.Run(milliseconds(5));
+  EXPECT_EQ(rig.recorder().batches().size(), 1u);  // LFIL + UDF
+}
+
+TEST(DriveMasters, NoMode_AcceptedEnabledHoldsPositionSetPointsIgnored) {
+  Rig rig;
+  EXPECT_EQ(rig.Write(0x6060, 0, 0, 1), 0u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 0u);
+  // ros2_canopen's init walk, halt set because no mode is selected.
+  rig.Controlword(0x0106);
+  rig.Controlword(0x0107);
+  rig.Controlword(0x010F);
+  rig.Run(milliseconds(10));
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x27);  // operation enabled
+  EXPECT_EQ(rig.Statusword() & 0x3400, 0);   // no mode: no mode bits
+  const int32_t held = rig.Position();
+  rig.recorder().clear();
+  ASSERT_EQ(rig.Write(0x607A, 0, 8192, 4), 0u);
+  ASSERT_EQ(rig.Write(0x60FF, 0, 500, 4), 0u);
+  rig.Controlword(0x001F);  // a set-point edge and no halt: still nothing to do
+  rig.Controlword(0x000F);
+  rig.Run(milliseconds(200));
+  EXPECT_THAT(rig.recorder().batches(), ::testing::IsEmpty());
+  EXPECT_NEAR(rig.Position(), held, 2);
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x27);
+}
+
+TEST(DriveMasters, NoModeThenProfileVelocityWithHaltHeld_StaysUntilHaltReleased) {
+  Rig rig;
+  ASSERT_EQ(rig.Write(0x6060, 0, 0, 1), 0u);
+  ASSERT_EQ(rig.Write(0x60FF, 0, 500, 4), 0u);
+  rig.Controlword(0x0106);
+  rig.Controlword(0x0107);
+  rig.Controlword(0x010F);
+  rig.Run(milliseconds(10));
+  const int32_t held = rig.Position();
+  ASSERT_EQ(rig.Write(0x6060, 0, 3, 1), 0u);  // by SDO, halt still set in the last controlword
+  EXPECT_EQ(rig.Read(0x6061, 0), 3u);
+  rig.Run(milliseconds(100));
+  EXPECT_NEAR(rig.Position(), held, 2);
+  rig.Controlword(0x000F);  // halt released: PV runs 0x60FF
+  rig.Run(milliseconds(300));
+  EXPECT_NEAR(static_cast<int32_t>(rig.Read(0x606C, 0)), 500, 25);
+}
+
+TEST(DriveMasters, NoModeThenProfilePosition_MoveWithBit5AfterHaltCleared) {
+  Rig rig;
+  ASSERT_EQ(rig.Write(0x6060, 0, 0, 1), 0u);
+  rig.Controlword(0x0106);
+  rig.Controlword(0x0107);
+  rig.Controlword(0x010F);
+  rig.Run(milliseconds(10));
+  ASSERT_EQ(rig.Write(0x6060, 0, 1, 1), 0u);
+  rig.Controlword(0x012F);  // PP, bit 5 set, halt held: ros2_canopen before its first target
+  ASSERT_EQ(rig.Write(0x607A, 0, 4096, 4), 0u);
+  rig.Controlword(0x003F);
+  EXPECT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x1000) != 0; }, milliseconds(20)));
+  rig.Controlword(0x002F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x0400) != 0; }));
+  EXPECT_NEAR(rig.Position(), 4096, 4);
+}
+
+TEST(DriveMasters, UnsupportedModes_AbortInvalidValue) {
+  Rig rig;
+  for (uint32_t m : {2u, 4u, 7u, 8u, 0xFFu /* -1 */}) {
+    EXPECT_EQ(rig.Write(0x6060, 0, m, 1), static_cast<uint32_t>(SdoAbort::kInvalidValue)) << m;
+  }
+  EXPECT_EQ(rig.Read(0x6061, 0), 1u);
+}
+
+// RPDO1 remapped the way lely's concise DCF does it: 0x6040 + 0x6060 on 0x201.
+void MapRpdo1ControlwordAndMode(Rig& rig) {
+  ASSERT_EQ(rig.Write(0x1400, 1, 0x80000201u, 4), 0u);
+  ASSERT_EQ(rig.Write(0x1600, 0, 0, 1), 0u);
+  ASSERT_EQ(rig.Write(0x1600, 1, 0x60400010u, 4), 0u);
+  ASSERT_EQ(rig.Write(0x1600, 2, 0x60600008u, 4), 0u);
+  ASSERT_EQ(rig.Write(0x1600, 0, 2, 1), 0u);
+  ASSERT_EQ(rig.Write(0x1400, 1, 0x00000201u, 4), 0u);
+}
+
+TEST(DriveMasters, Rpdo_ModeZeroTakenEnablesAndRefusedModeEmcy6320OncePerEpisode) {
+  Rig rig;
+  MapRpdo1ControlwordAndMode(rig);
+  rig.TakeEmcy();
+  for (const char* f : {"201#060100", "201#070100", "201#0F0100"}) {
+    rig.Frame(f);
+    rig.Run(milliseconds(5));
+  }
+  EXPECT_EQ(rig.Read(0x6061, 0), 0u);
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x27);
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::IsEmpty());
+  // Mode 2 (velocity) is not supported: one EMCY for ten frames, the controlword still taken.
+  for (int i = 0; i < 10; ++i) {
+    rig.Frame("201#0F0102");
+    rig.Run(milliseconds(10));
+  }
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#2063216060000100"));
+  EXPECT_EQ(rig.Read(0x1001, 0), 0x21u);
+  EXPECT_EQ(rig.Read(0x6061, 0), 0u);
+  EXPECT_EQ(rig.Statusword() & 0x6F, 0x27);
+  // Taken in full again: the error clears.
+  rig.Frame("201#0F0100");
+  rig.Run(milliseconds(5));
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::ElementsAre("081#0000000000000000"));
+  EXPECT_EQ(rig.Read(0x1001, 0), 0u);
+}
+
+// python canopen's homing(): 0x6060 = 6 by SDO, controlword 0x1F, one TPDO, then the
+// statusword classified under mask 0x3400 (0x0400 = "INTERRUPTED", a failure).
+TEST(DriveMasters, HomingAgainAfterAMove_NeverShowsAnEarlierRunsAttained) {
+  Rig rig;
+  ASSERT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  rig.Enable();
+  rig.Controlword(0x1F);
+  ASSERT_TRUE(rig.RunUntil([&] { return (rig.Statusword() & 0x3400) == 0x1400; }));
+  MoveTo(rig, 3000);
+  ASSERT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  // Not started: bit 10 (ros2_canopen's "not running" check), bit 12 clear.
+  EXPECT_EQ(rig.Statusword() & 0x3400, 0x0400);
+  rig.Take(0x181);
+  rig.Controlword(0x0F);
+  rig.Controlword(0x1F);
+  std::vector<uint16_t> seen;
+  for (int ms = 0; ms < 50; ++ms) {
+    rig.Run(milliseconds(1));
+    seen.push_back(static_cast<uint16_t>(rig.Statusword() & 0x3400));
+  }
+  EXPECT_EQ(seen.front(), 0x0000);  // in progress until DFH is confirmed
+  EXPECT_EQ(seen.back(), 0x1400);
+  EXPECT_THAT(seen, ::testing::Not(::testing::Contains(0x0400)));
+  EXPECT_NEAR(rig.Position(), 0, 2);
+}
+
 }  // namespace
 }  // namespace tvs::gateway
