@@ -116,10 +116,15 @@ Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uin
   };
   if (!a->store_path.empty()) {
     const std::string path = a->store_path;
+    // false: the node answers the 0x1010 write with abort 0x06060000 and keeps the set it had
+    // stored before (docs/cia402.md "Stored parameters").
     cb.on_store = [path](std::span<const uint8_t> blob) {
       auto r = WriteFileAtomically(path, blob);
       if (!r) {
-        Log(LogLevel::kError, "storing parameters failed: {}", r.error().Describe());
+        Log(LogLevel::kError,
+            "storing parameters failed: {}; 0x1010 save aborted (0x06060000), the parameters "
+            "in use are unchanged",
+            r.error().Describe());
         return false;
       }
       Log(LogLevel::kInfo, "stored parameters in {} ({} bytes)", path, blob.size());
@@ -128,7 +133,7 @@ Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uin
     cb.on_restore_defaults = [path] {
       if (::unlink(path.c_str()) < 0 && errno != ENOENT) {
         Log(LogLevel::kError,
-            "restoring defaults failed: {}",
+            "restoring defaults failed: {}; 0x1011 load aborted (0x06060000)",
             LastSysError("unlink " + path).Describe());
         return false;
       }
@@ -154,11 +159,27 @@ Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uin
     a->drive = std::move(drive).value();
   }
   if (!a->store_path.empty()) {
+    // A store killed before its rename leaves its temporary behind: remove it (only this
+    // store's own temporary names, atomic_file.h) before loading, so none accumulate.
+    if (auto stale = RemoveStaleTemporaries(a->store_path); !stale) {
+      Log(LogLevel::kWarning,
+          "cannot remove stale temporaries of {}: {}",
+          a->store_path,
+          stale.error().Describe());
+    } else if (stale.value() > 0) {
+      Log(LogLevel::kWarning,
+          "removed {} stale temporary file(s) of {} (a store was interrupted)",
+          stale.value(),
+          a->store_path);
+    }
     auto blob = ReadWholeFile(a->store_path);
     if (blob) {
       auto loaded = a->node->LoadStoredParameters(blob.value());
       if (loaded) {
-        Log(LogLevel::kInfo, "loaded stored parameters from {}", a->store_path);
+        Log(LogLevel::kInfo,
+            "loaded stored parameters from {} ({} bytes)",
+            a->store_path,
+            blob.value().size());
       } else {
         Log(LogLevel::kWarning,
             "refused stored parameters in {} ({}); using defaults",
