@@ -178,8 +178,10 @@ void Node::InstallHooks() {
     std::vector<StoredRecord> records = CollectStorable();
     if (callbacks_.on_store) {
       const std::vector<uint8_t> blob = SerializeStoredParameters(records);
+      // CiA 301 §7.5.2.13: "if the storing failed" -> 0x06060000 (a wrong signature ->
+      // 0x0800002x). The set stored before stays the one resets restore.
       if (!callbacks_.on_store(blob)) {
-        return Result<void, SdoAbort>(Unexpected(SdoAbort::kDataTransfer));
+        return Result<void, SdoAbort>(Unexpected(SdoAbort::kHardware));
       }
     }
     stored_ = std::move(records);
@@ -189,8 +191,9 @@ void Node::InstallHooks() {
     if (ToU32(e, v) != kRestoreSignature) {
       return Result<void, SdoAbort>(Unexpected(SdoAbort::kDataTransfer));
     }
+    // CiA 301 §7.5.2.14: "if the restoring failed" -> 0x06060000.
     if (callbacks_.on_restore_defaults && !callbacks_.on_restore_defaults()) {
-      return Result<void, SdoAbort>(Unexpected(SdoAbort::kDataTransfer));
+      return Result<void, SdoAbort>(Unexpected(SdoAbort::kHardware));
     }
     stored_.reset();  // defaults take effect at the next reset (CiA 301 §7.5.2.14)
     return Result<void, SdoAbort>{};

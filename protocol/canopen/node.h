@@ -62,9 +62,11 @@ struct NodeCallbacks {
   /// Every SYNC accepted (pre-operational and operational), after synchronous PDOs ran.
   std::function<void(std::optional<uint8_t> counter, TimePoint now)> on_sync;
   /// 0x1010 "save": persist `blob` (gateway: tmp + fsync + rename). false -> the SDO write
-  /// is aborted with kDataTransfer. Unset: kept in memory only.
+  /// is aborted with kHardware (0x06060000, CiA 301 for a failed store) and the previously
+  /// stored set stays in force. Unset: kept in memory only.
   std::function<bool(std::span<const uint8_t> blob)> on_store;
-  /// 0x1011 "load": forget the persisted blob (defaults apply at the next reset).
+  /// 0x1011 "load": forget the persisted blob (defaults apply at the next reset). false ->
+  /// kHardware (0x06060000), and the stored set stays in force.
   std::function<bool()> on_restore_defaults;
   /// An RPDO entry was refused (w.refused set: the first refusal of an episode, when EMCY
   /// 0x6320 is raised) or that RPDO was applied in full again after refusals (w.refused

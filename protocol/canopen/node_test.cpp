@@ -50,9 +50,12 @@ class NodeTest : public ::testing::Test {
     cb.on_nmt = [this](NmtState, NmtState to, NmtReset reset) { nmt_log_.push_back({to, reset}); };
     cb.on_heartbeat = [this](const HeartbeatEvent& ev) { hb_events_.push_back(ev); };
     cb.on_store = [this](std::span<const uint8_t> blob) {
+      if (!store_ok_)
+        return false;
       blob_.assign(blob.begin(), blob.end());
       return true;
     };
+    cb.on_restore_defaults = [this] { return restore_ok_; };
     const std::span<const OdEntry> parts[] = {kDrive};
     node_ = Node::Create(std::move(config), std::move(cb), parts).value();
   }
@@ -78,6 +81,8 @@ class NodeTest : public ::testing::Test {
   std::vector<std::pair<NmtState, NmtReset>> nmt_log_;
   std::vector<HeartbeatEvent> hb_events_;
   std::vector<uint8_t> blob_;
+  bool store_ok_ = true;    // what on_store answers (false: the disk is full, read-only, ...)
+  bool restore_ok_ = true;  // what on_restore_defaults answers
 };
 
 TEST_F(NodeTest, Start_SendsBootUpAndEntersPreOperational) {
@@ -275,6 +280,27 @@ TEST_F(NodeTest, StoreRestore_SignaturesAndReload) {
   std::vector<uint8_t> corrupt = saved;
   corrupt[13] ^= 0xFF;
   EXPECT_THAT(node_->LoadStoredParameters(corrupt), IsError(StoreError::kBadCrc));
+}
+
+// CiA 301 §7.5.2.13/14: a store or restore that fails is aborted with 0x06060000; the set
+// stored before stays the one resets bring back, and the values in use stay as written.
+TEST_F(NodeTest, StoreOrRestoreFails_Aborts06060000_PreviousStoredSetStays) {
+  Make();
+  (void)StartAt(0);
+  ASSERT_EQ(Rx("605#2B171000F4010000", 1), "585#6017100000000000");  // 0x1017 = 500
+  ASSERT_EQ(Rx("605#2310100173617665", 2), "585#6010100100000000");  // "save" works
+  ASSERT_EQ(Rx("605#2B171000C8000000", 3), "585#6017100000000000");  // 0x1017 = 200
+  store_ok_ = false;
+  EXPECT_EQ(Rx("605#2310100173617665", 4), "585#8010100100000606");  // 0x06060000
+  EXPECT_EQ(node_->od().Get<uint16_t>(0x1017, 0), 200);  // in use: unchanged by the failure
+  (void)Rx("000#8205", 5);                               // reset communication
+  EXPECT_EQ(node_->od().Get<uint16_t>(0x1017, 0), 500);  // the set stored before
+  restore_ok_ = false;
+  EXPECT_EQ(Rx("605#231110016C6F6164", 6), "585#8011100100000606");  // "load" fails too
+  (void)Rx("000#8205", 7);
+  EXPECT_EQ(node_->od().Get<uint16_t>(0x1017, 0), 500);  // still the stored set
+  // A wrong signature is still 0x08000020, whatever the storage does.
+  EXPECT_EQ(Rx("605#2310100173617666", 8), "585#8010100120000008");
 }
 
 TEST_F(NodeTest, HeartbeatTimeoutWhileOperational_ErrorBehaviourGoesPreOperational) {
