@@ -1,5 +1,6 @@
 add_subdirectory(support)
 add_subdirectory(fuzz)
+add_subdirectory(masters)
 
 gw_add_gtest(od_docs_test
   SOURCES od_docs_test.cpp

@@ -114,6 +114,22 @@ std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
   return argv;
 }
 
+std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
+                                      const std::string& iface,
+                                      int node_id,
+                                      int heartbeat_ms,
+                                      const std::vector<std::string>& extra) {
+  std::vector<std::string> argv = {bin_dir + "/tvs-gatewayd",
+                                   "--can",
+                                   iface,
+                                   "--node-id",
+                                   std::to_string(node_id),
+                                   "--heartbeat-ms",
+                                   std::to_string(heartbeat_ms)};
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  return argv;
+}
+
 void Lm629SimPty::Remove() const {
   ::unlink(tty.c_str());
   ::rmdir(dir.c_str());

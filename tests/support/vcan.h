@@ -47,6 +47,15 @@ std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
                                       const std::string& iface,
                                       const std::vector<std::string>& extra);
 
+/// `<bin_dir>/tvs-gatewayd --can <iface> --node-id <node_id> --heartbeat-ms <heartbeat_ms>` and
+/// then `extra`: the daemon as a master's bus description sees it (e.g. node 7 with the EDS's
+/// 1000 ms heartbeat, as in docs/masters.md).
+std::vector<std::string> GatewaydArgv(const std::string& bin_dir,
+                                      const std::string& iface,
+                                      int node_id,
+                                      int heartbeat_ms,
+                                      const std::vector<std::string>& extra);
+
 /// lm629-sim serving its pty at `tty`, in a directory of its own beside the binaries: the VM's
 /// /tmp is private to it and the repository (with the build directory) is writable.
 struct Lm629SimPty {
