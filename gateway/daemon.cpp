@@ -490,6 +490,13 @@ void Daemon::OnCanEvents(uint32_t events) {
       Log(LogLevel::kWarning, "CAN error on {}: {}", config_.can_interface, e->Describe());
     }
   }
+  // SYNC-driven TPDOs leave after the rest of this batch (NodeConfig::defer_sync_tpdos): a
+  // controlword read together with a SYNC shows in that SYNC's statusword.
+  if (bus_) {
+    const auto now = Clock::now();
+    for (auto& a : axes_)
+      a->node->FlushSyncTpdos(now);
+  }
   // An SDO write may have changed COB-IDs or heartbeat consumers.
   RefreshFilters();
   ArmDeadline();

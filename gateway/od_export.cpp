@@ -34,6 +34,8 @@ Result<std::unique_ptr<Node>, protocol::canopen::OdBuildProblem> CreateGatewayNo
   // 0x1010 stores the drive's configuration objects too; Node::Start applies them before the
   // drive attaches, so the chip's initialisation loads the stored gains and LPES threshold.
   nc.is_storable_application_entry = &Drive::IsStorableEntry;
+  // The daemon reads frames in batches and calls FlushSyncTpdos() after each one.
+  nc.defer_sync_tpdos = true;
   const std::span<const protocol::canopen::OdEntry> parts[] = {Drive::OdEntries()};
   return Node::Create(std::move(nc), std::move(callbacks), parts);
 }

@@ -77,10 +77,12 @@ class Rig {
   /// `stored`: a 0x1010 blob loaded before Start (as the daemon does at boot).
   explicit Rig(DriveConfig config = {},
                std::vector<protocol::canopen::PdoDefault> tpdo = {},
-               const std::vector<uint8_t>* stored = nullptr)
+               const std::vector<uint8_t>* stored = nullptr,
+               bool defer_sync_tpdos = false)
       : axis_({}, kT0) {
     protocol::canopen::NodeConfig nc;
     nc.node_id = 1;
+    nc.defer_sync_tpdos = defer_sync_tpdos;
     nc.tpdo = std::move(tpdo);
     nc.rpdo = Drive::DefaultRpdos();
     nc.is_storable_application_entry = &Drive::IsStorableEntry;
@@ -1344,6 +1346,40 @@ TEST(DriveMasters, HomingAgainAfterAMove_NeverShowsAnEarlierRunsAttained) {
   EXPECT_EQ(seen.back(), 0x1400);
   EXPECT_THAT(seen, ::testing::Not(::testing::Contains(0x0400)));
   EXPECT_NEAR(rig.Position(), 0, 2);
+}
+
+// The intermittent python canopen homing() failure ("INTERRUPTED", 1 run in 6 on vcan in the
+// emulated guest): with SYNC-driven TPDOs it writes controlword 0x1F and takes the NEXT TPDO
+// as the answer. When the daemon, woken late, reads SYNC k and that RPDO together, the TPDO
+// answering SYNC k used to be packed before the RPDO was processed: 0x0400 ("not started"),
+// which python reads as interrupted. Deferred to the end of the batch, it shows the start.
+std::vector<uint16_t> HomingStartReadWithSync(bool defer) {
+  protocol::canopen::PdoDefault sync_tpdo1;
+  sync_tpdo1.valid = true;
+  sync_tpdo1.transmission_type = 1;
+  sync_tpdo1.mapping = {0x60410010};
+  Rig rig({}, {sync_tpdo1}, nullptr, defer);
+  EXPECT_EQ(rig.Write(0x6060, 0, 6, 1), 0u);
+  rig.Enable();
+  rig.Frame("080#");
+  rig.node().FlushSyncTpdos(rig.now());
+  rig.Take(0x181);
+  // One receive batch: SYNC, then the controlword RPDO (default RPDO1 = 0x6040), as the
+  // daemon handles it: each frame, the drive's Tick, then the batch's flush.
+  rig.Frame("080#");
+  rig.Frame("201#1F00");
+  rig.node().FlushSyncTpdos(rig.now());
+  std::vector<uint16_t> status;
+  for (const std::string& f : rig.Take(0x181)) {
+    const auto frame = protocol::ParseCanFrame(f);
+    status.push_back(static_cast<uint16_t>((frame->data[0] | frame->data[1] << 8) & 0x3400));
+  }
+  return status;
+}
+
+TEST(DriveMasters, SyncAndControlwordInOneBatch_SyncTpdoShowsTheHomingStart) {
+  EXPECT_THAT(HomingStartReadWithSync(/*defer=*/true), ::testing::ElementsAre(0x0000));
+  EXPECT_THAT(HomingStartReadWithSync(/*defer=*/false), ::testing::ElementsAre(0x0400));
 }
 
 }  // namespace

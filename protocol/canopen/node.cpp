@@ -294,6 +294,8 @@ void Node::Start(TimePoint now) {
 }
 
 void Node::HandleTransition(const NmtTransition& t, TimePoint now) {
+  // Due TPDOs answer a SYNC received before this NMT command, in the state it came in.
+  SendDeferredSyncTpdos(t.from == NmtState::kOperational);
   if (t.reset == NmtReset::kApplication)
     ResetApplication();
   if (t.reset != NmtReset::kNone)
@@ -434,8 +436,14 @@ void Node::OnFrame(const CanFrame& frame, TimePoint now) {
     if (sync) {
       (void)ClearInternal(kEmcyCommunication);
       if (state == NmtState::kOperational) {
-        pdo_.OnSync(sync->counter, now, pending_);
+        // A second SYNC in one batch: the first one's TPDOs first.
+        SendDeferredSyncTpdos(/*operational=*/true);
+        pdo_.ApplySyncRpdos();
         ReportRpdoWrites();
+        if (config_.defer_sync_tpdos)
+          deferred_sync_ = DeferredSync{sync->counter, now};
+        else
+          pdo_.SendSyncTpdos(sync->counter, now, pending_);
       }
       if (callbacks_.on_sync)
         callbacks_.on_sync(sync->counter, now);
@@ -448,8 +456,26 @@ void Node::OnFrame(const CanFrame& frame, TimePoint now) {
   Flush(now);
 }
 
+void Node::SendDeferredSyncTpdos(bool operational) {
+  if (!deferred_sync_)
+    return;
+  const DeferredSync d = *deferred_sync_;
+  deferred_sync_.reset();
+  if (operational)
+    pdo_.SendSyncTpdos(d.counter, d.at, pending_);
+}
+
+void Node::FlushSyncTpdos(TimePoint now) {
+  if (!deferred_sync_)
+    return;
+  now_ = now;
+  SendDeferredSyncTpdos(nmt_.state() == NmtState::kOperational);
+  Flush(now);
+}
+
 void Node::Tick(TimePoint now) {
   now_ = now;
+  SendDeferredSyncTpdos(nmt_.state() == NmtState::kOperational);
   std::vector<HeartbeatEvent> events;
   hb_consumer_.Tick(now, events);
   for (const HeartbeatEvent& ev : events)

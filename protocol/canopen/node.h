@@ -48,6 +48,13 @@ struct NodeConfig {
   std::function<bool(const OdEntry&)> is_storable_application_entry;
   /// SDO server segmented/block transfer timeout (SdoServerConfig::timeout).
   std::chrono::milliseconds sdo_timeout{1000};
+  /// A SYNC's synchronous TPDOs are packed at the next FlushSyncTpdos() (or the next SYNC,
+  /// Tick, or NMT change) instead of inside OnFrame, so a daemon that reads several frames per
+  /// wake-up samples them after the frames that reached it with the SYNC: no TPDO then shows
+  /// a state older than a frame already received (python canopen's homing() writes the
+  /// controlword, then takes the next TPDO as the answer). Buffered RPDOs still apply at the
+  /// SYNC itself.
+  bool defer_sync_tpdos = false;
 };
 
 struct NodeCallbacks {
@@ -95,6 +102,10 @@ class Node {
   /// pre-operational.
   void Start(TimePoint now);
 
+  /// With NodeConfig::defer_sync_tpdos: sends the TPDOs of the last SYNC if they are still
+  /// due (call after the last frame of a receive batch). Otherwise (and if none is due) a no-op.
+  void FlushSyncTpdos(TimePoint now);
+
   /// Handles one received frame (ignored before Start()). Frames the node sends in response
   /// go out through `send` before it returns.
   void OnFrame(const CanFrame& frame, TimePoint now);
@@ -135,6 +146,8 @@ class Node {
   bool IsStorable(const OdEntry& e) const;
   void OnPdoFrame(const CanFrame& frame, TimePoint now);
   void ReportRpdoWrites();
+  /// Sends (if `operational`) or drops the TPDOs of a deferred SYNC.
+  void SendDeferredSyncTpdos(bool operational);
   void ApplyCommunicationErrorBehaviour(TimePoint now);
   bool RaiseInternal(uint16_t code, uint8_t register_bits);
   bool ClearInternal(uint16_t code);
@@ -156,6 +169,11 @@ class Node {
   TimePoint now_{};                              // time of the event being processed (for hooks)
   std::vector<CanFrame> pending_;                // frames produced while processing one event
   std::array<bool, kPdoCount> rpdo_refusing_{};  // RPDO n is in a refusal episode (0x6320)
+  struct DeferredSync {
+    std::optional<uint8_t> counter;
+    TimePoint at{};
+  };
+  std::optional<DeferredSync> deferred_sync_;  // defer_sync_tpdos: a SYNC whose TPDOs are due
 };
 
 }  // namespace tvs::protocol::canopen

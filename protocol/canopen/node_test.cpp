@@ -197,6 +197,34 @@ TEST_F(NodeTest, SyncTriggeredTpdo_OnlyInOperational) {
   EXPECT_EQ(Rx("080#", 4), "185#3706");
 }
 
+// defer_sync_tpdos (the daemon's batches): a SYNC's TPDOs are packed at FlushSyncTpdos, after
+// the frames read with it; a second SYNC, an NMT command or Tick sends the first's beforehand.
+TEST_F(NodeTest, DeferredSyncTpdo_PackedAtFlushAfterTheBatch) {
+  NodeConfig c;
+  c.defer_sync_tpdos = true;
+  c.tpdo = {PdoDefault{.valid = true, .transmission_type = 1, .mapping = {0x60410010}}};
+  Make(std::move(c));
+  (void)StartAt(0);
+  (void)Rx("000#0100", 1);
+  node_->od().Set<uint16_t>(0x6041, 0, 0x0637);
+  EXPECT_EQ(Rx("080#", 2), "");
+  node_->od().Set<uint16_t>(0x6041, 0, 0x0237);  // a frame of the same batch changed it
+  sent_.clear();
+  node_->FlushSyncTpdos(At(2));
+  EXPECT_EQ(sent_, "185#3702");
+  sent_.clear();
+  node_->FlushSyncTpdos(At(2));
+  EXPECT_EQ(sent_, "");  // once per SYNC
+  EXPECT_EQ(Rx("080#", 3), "");
+  EXPECT_EQ(Rx("080#", 3), "185#3702");  // SYNC 2 arrives: SYNC 1's TPDO goes first
+  EXPECT_EQ(Rx("000#0200", 4), "185#3702");  // NMT stop: the due TPDO still goes first
+  EXPECT_EQ(Rx("080#", 5), "");
+  EXPECT_EQ(TickAt(6), "");  // stopped: nothing due
+  (void)Rx("000#0100", 7);
+  EXPECT_EQ(Rx("080#", 8), "");
+  EXPECT_EQ(TickAt(9), "185#3702");  // a Tick sends what a batch left due
+}
+
 TEST_F(NodeTest, EventTpdoWithInhibit_SecondChangeWaits) {
   NodeConfig c;
   c.tpdo = {PdoDefault{.valid = true, .inhibit_time_100us = 50, .mapping = {0x60410010}}};

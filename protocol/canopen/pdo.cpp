@@ -431,13 +431,18 @@ void PdoEngine::Send(Tpdo& t, TimePoint now, std::vector<CanFrame>& out) {
   }
 }
 
-void PdoEngine::OnSync(std::optional<uint8_t> counter, TimePoint now, std::vector<CanFrame>& out) {
+void PdoEngine::ApplySyncRpdos() {
   for (Rpdo& r : rpdo_) {
     if (!r.comm.valid() || !r.sync_buffer)
       continue;
     Unpack(r, std::span<const uint8_t>(r.sync_buffer->data(), r.length));
     r.sync_buffer.reset();
   }
+}
+
+void PdoEngine::SendSyncTpdos(std::optional<uint8_t> counter,
+                              TimePoint now,
+                              std::vector<CanFrame>& out) {
   for (Tpdo& t : tpdo_) {
     if (!t.comm.valid())
       continue;

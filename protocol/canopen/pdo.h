@@ -213,7 +213,14 @@ class PdoEngine {
   /// SYNC: applies buffered synchronous RPDOs, then sends synchronous TPDOs (type 0 with a
   /// pending event; 1-240 every n-th SYNC, first at SYNC start value when the counter is
   /// used; 252 samples for a later RTR).
-  void OnSync(std::optional<uint8_t> counter, TimePoint now, std::vector<CanFrame>& out);
+  void OnSync(std::optional<uint8_t> counter, TimePoint now, std::vector<CanFrame>& out) {
+    ApplySyncRpdos();
+    SendSyncTpdos(counter, now, out);
+  }
+  /// OnSync's two halves, for a Node that packs a SYNC's TPDOs later (NodeConfig::
+  /// defer_sync_tpdos): the buffered RPDOs apply at the SYNC, the TPDOs sample afterwards.
+  void ApplySyncRpdos();
+  void SendSyncTpdos(std::optional<uint8_t> counter, TimePoint now, std::vector<CanFrame>& out);
 
   /// A remote frame for a TPDO that allows RTR (COB-ID bit 30 clear): answers with the
   /// sample of the last SYNC (type 252) or a fresh one. Returns false if no TPDO matches.
