@@ -1382,5 +1382,49 @@ TEST(DriveMasters, SyncAndControlwordInOneBatch_SyncTpdoShowsTheHomingStart) {
   EXPECT_THAT(HomingStartReadWithSync(/*defer=*/false), ::testing::ElementsAre(0x0400));
 }
 
+// ros2_canopen's init (Motor402::handleInit + DefaultHomingMode), frame for frame over RPDO1 =
+// 0x6040 + 0x6060: the fault-reset edge, enable in mode 0 with halt set, homing (method 37)
+// under its deadlines, then mode 0 again; the axis must not move and 0x606C must stay quiet.
+TEST(DriveMasters, Ros2CanopenInit_EnableInModeZeroHomeAndBackToModeZero) {
+  Rig rig;
+  MapRpdo1ControlwordAndMode(rig);
+  auto tick = [&](const char* rpdo1) {  // one 10 ms poll tick of the master
+    rig.Frame(rpdo1);
+    rig.Run(milliseconds(10));
+    return static_cast<uint16_t>(rig.Statusword());
+  };
+  EXPECT_EQ(tick("201#000100") & 0x4F, 0x40);  // 0x0100: switch on disabled, mode 0
+  EXPECT_EQ(tick("201#800100") & 0x4F, 0x40);  // fault reset edge (no fault): no change
+  EXPECT_EQ(tick("201#060100") & 0x6F, 0x21);
+  EXPECT_EQ(tick("201#070100") & 0x6F, 0x23);
+  EXPECT_EQ(tick("201#0F0100") & 0x6F, 0x27);
+  const int32_t start = rig.Position();
+  // switchMode(6): halt stays set; 0x6061 must echo within 5 s (here at once).
+  EXPECT_EQ(tick("201#0F0106") & 0x6F, 0x27);
+  EXPECT_EQ(rig.Read(0x6061, 0), 6u);
+  EXPECT_EQ(rig.Read(0x6098, 0), 37u);  // read by SDO: 0 would skip homing
+  // "not running" within 1 s: bit 10 or 13.
+  EXPECT_EQ(tick("201#0F0106") & 0x3400, 0x0400);
+  // Start: bit 4 set, halt cleared; "started" within the same 1 s: (13, 12, 10) != (0, 0, 1).
+  int ms_to_attained = -1;
+  for (int t = 0; t < 1000 && ms_to_attained < 0; t += 10) {
+    const uint16_t sw = tick("201#1F0006");
+    EXPECT_NE(sw & 0x3400, 0x0400) << t;
+    if ((sw & 0x3400) == 0x1400)
+      ms_to_attained = t + 10;
+  }
+  EXPECT_GT(ms_to_attained, 0);
+  EXPECT_LE(ms_to_attained, 30);
+  // switchMode(No_Mode): 0x6060 = 0, not waited for; halt set again.
+  EXPECT_EQ(tick("201#0F0100") & 0x6F, 0x27);
+  EXPECT_EQ(rig.Read(0x6061, 0), 0u);
+  EXPECT_EQ(rig.Statusword() & 0x8000, 0x8000);    // referenced
+  EXPECT_NEAR(rig.Position(), start, 2);  // it never moved (method 37: here is home)
+  const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(50));
+  EXPECT_LE(rpm, kAtRestRpm);
+  EXPECT_LE(inc_s, kAtRestIncPerS);
+  EXPECT_THAT(rig.TakeEmcy(), ::testing::IsEmpty());
+}
+
 }  // namespace
 }  // namespace tvs::gateway
