@@ -16,6 +16,16 @@ target_compile_definitions(gatewayd_vcan_test PRIVATE
   GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}" GW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(gatewayd_vcan_test tvs-gatewayd)
 
+# 0x1010 stores under SIGKILL, on a full disk and in a read-only state directory (issue 17
+# item 4). TVS_STORE_CRASH_ROUNDS / TVS_STORE_CRASH_SEED: see the test file.
+gw_add_gtest(gatewayd_store_crash_vcan_test
+  SOURCES vcan/gatewayd_store_crash_test.cpp
+  LIBS gw_test_support
+  LABELS vcan)
+target_compile_definitions(gatewayd_store_crash_vcan_test PRIVATE
+  GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(gatewayd_store_crash_vcan_test tvs-gatewayd)
+
 # tvs-gatewayd --backend sim as a CiA 402 drive on real vcan.
 gw_add_gtest(gatewayd_cia402_vcan_test
   SOURCES vcan/gatewayd_cia402_test.cpp
