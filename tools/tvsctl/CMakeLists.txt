@@ -1,6 +1,8 @@
 # tools/tvsctl/: the CiA 402 master CLI (docs/tvsctl.md). The protocol logic (statusword
-# decoding, enable/move/home/jog sequences, PDO mapping, EDS names) is pure and unit-tested
-# (gw_tvsctl_core); main.cpp is the tiny synchronous runner over SocketCanBus.
+# decoding, enable/move/home/jog sequences, PDO mapping, EDS names, the experiment's analysis)
+# is pure and unit-tested (gw_tvsctl_core). gw_tvsctl_cli holds the command line (command.h,
+# CLI11), one cmd_<name>.cpp per subcommand and the synchronous runner over SocketCanBus
+# (runner.h); main.cpp only parses and dispatches.
 
 # tvs-gatewayd's own EDS, embedded so `tvsctl sdo read 5 "Producer heartbeat time"` works
 # without --eds. Re-read whenever docs/tvs-gateway.eds changes (CMAKE_CONFIGURE_DEPENDS).
@@ -19,13 +21,40 @@ target_link_libraries(gw_tvsctl_core PUBLIC gw_canopen_client)
 target_compile_options(gw_tvsctl_core PRIVATE -fno-exceptions)
 
 find_package(CLI11 REQUIRED)
-add_executable(tvsctl main.cpp)
+add_library(gw_tvsctl_cli STATIC
+  command.cpp
+  runner.cpp
+  experiment_run.cpp
+  cmd_scan.cpp
+  cmd_nmt.cpp
+  cmd_sdo.cpp
+  cmd_pdo.cpp
+  cmd_status.cpp
+  cmd_enable.cpp
+  cmd_disable.cpp
+  cmd_fault_reset.cpp
+  cmd_move.cpp
+  cmd_jog.cpp
+  cmd_home.cpp
+  cmd_monitor.cpp
+  cmd_gains.cpp
+  cmd_experiment.cpp
+  cmd_compare.cpp)
 # gw_plot draws experiment --plot (the same writer lm629-sim uses).
-target_link_libraries(tvsctl PRIVATE gw_tvsctl_core gw_sys gw_plot CLI11::CLI11)
+target_link_libraries(gw_tvsctl_cli PUBLIC gw_tvsctl_core gw_sys CLI11::CLI11 PRIVATE gw_plot)
+
+add_executable(tvsctl main.cpp)
+target_link_libraries(tvsctl PRIVATE gw_tvsctl_cli)
 
 gw_add_gtest(tvsctl_test
   SOURCES statusword_test.cpp cia402_master_test.cpp eds_names_test.cpp experiment_test.cpp
   LIBS gw_tvsctl_core)
+
+# The command line (global options on either side of the subcommand, usage errors): parsed
+# only, no bus opened.
+gw_add_gtest(tvsctl_cli_test
+  SOURCES command_test.cpp
+  LIBS gw_tvsctl_cli)
 
 # End to end on vcan0 (run: tools/vcan-vm -- build/bin/tvsctl_vcan_test): starts
 # tvs-gatewayd and tvsctl from this build's bin directory.
