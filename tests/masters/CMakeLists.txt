@@ -3,7 +3,7 @@
 # vcan0, frame by frame with each master's own timing rules. Label `vcan`: run through
 # tools/vcan-vm.
 add_library(gw_master_harness STATIC can_master.cpp master_fixture.cpp)
-target_link_libraries(gw_master_harness PUBLIC gw_test_support gw_sys GTest::gtest)
+target_link_libraries(gw_master_harness PUBLIC gw_test_support gw_sys gw_tvsctl_core GTest::gtest)
 target_compile_definitions(gw_master_harness PRIVATE
   GW_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 

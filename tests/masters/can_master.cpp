@@ -8,65 +8,11 @@
 
 namespace tvs::masters {
 
-PowerState DecodePowerState(uint16_t sw) {
-  if ((sw & 0x4F) == 0x00)
-    return PowerState::kNotReadyToSwitchOn;
-  if ((sw & 0x4F) == 0x40)
-    return PowerState::kSwitchOnDisabled;
-  if ((sw & 0x6F) == 0x21)
-    return PowerState::kReadyToSwitchOn;
-  if ((sw & 0x6F) == 0x23)
-    return PowerState::kSwitchedOn;
-  if ((sw & 0x6F) == 0x27)
-    return PowerState::kOperationEnabled;
-  if ((sw & 0x6F) == 0x07)
-    return PowerState::kQuickStopActive;
-  if ((sw & 0x4F) == 0x0F)
-    return PowerState::kFaultReactionActive;
-  if ((sw & 0x4F) == 0x08)
-    return PowerState::kFault;
-  return PowerState::kUnknown;
-}
-
-const char* Name(PowerState s) {
-  switch (s) {
-    case PowerState::kNotReadyToSwitchOn:
-      return "NOT READY TO SWITCH ON";
-    case PowerState::kSwitchOnDisabled:
-      return "SWITCH ON DISABLED";
-    case PowerState::kReadyToSwitchOn:
-      return "READY TO SWITCH ON";
-    case PowerState::kSwitchedOn:
-      return "SWITCHED ON";
-    case PowerState::kOperationEnabled:
-      return "OPERATION ENABLED";
-    case PowerState::kQuickStopActive:
-      return "QUICK STOP ACTIVE";
-    case PowerState::kFaultReactionActive:
-      return "FAULT REACTION ACTIVE";
-    case PowerState::kFault:
-      return "FAULT";
-    case PowerState::kUnknown:
-      break;
-  }
-  return "UNKNOWN";
-}
-
 uint32_t Le(const CanFrame& f, int pos, int bytes) {
   uint32_t v = 0;
   for (int i = bytes - 1; i >= 0; --i)
     v = (v << 8) | f.data[static_cast<size_t>(pos + i)];
   return v;
-}
-
-std::string LeHex(uint32_t value, int bytes) {
-  std::string out;
-  char b[3];
-  for (int i = 0; i < bytes; ++i) {
-    std::snprintf(b, sizeof b, "%02X", static_cast<unsigned>((value >> (8 * i)) & 0xFF));
-    out += b;
-  }
-  return out;
 }
 
 namespace {

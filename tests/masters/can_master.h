@@ -19,6 +19,8 @@
 #include <vector>
 
 #include "protocol/can_frame.h"
+#include "tests/support/can_text.h"
+#include "tools/tvsctl/statusword.h"
 
 namespace tvs::gateway {
 class SocketCanBus;
@@ -37,26 +39,15 @@ struct BusEvent {
   bool sent = false;  ///< sent by this master (the socket does not receive its own frames)
 };
 
-/// CiA 402 power states as masters decode them (statusword masks 0x4F / 0x6F; reference of
-/// both python canopen's SW_MASK and ros2_canopen's State402).
-enum class PowerState {
-  kNotReadyToSwitchOn,
-  kSwitchOnDisabled,
-  kReadyToSwitchOn,
-  kSwitchedOn,
-  kOperationEnabled,
-  kQuickStopActive,
-  kFaultReactionActive,
-  kFault,
-  kUnknown,
-};
-PowerState DecodePowerState(uint16_t statusword);
-const char* Name(PowerState s);
+/// CiA 402 power states as masters decode them (statusword masks 0x4F / 0x6F: python
+/// canopen's SW_MASK, ros2_canopen's State402, maxon's library): tvsctl's decoder.
+using PowerState = tvsctl::Cia402State;
+inline PowerState DecodePowerState(uint16_t statusword) { return tvsctl::DecodeState(statusword); }
+inline std::string Name(PowerState s) { return std::string(tvsctl::StateName(s)); }
 
 /// Little-endian value of `bytes` data bytes of `f` from `pos`.
 uint32_t Le(const CanFrame& f, int pos, int bytes);
-/// "6041" style hex of a value, little-endian, `bytes` long (as in a frame's text).
-std::string LeHex(uint32_t value, int bytes);
+using testsupport::LeHex;
 /// SDO request data (8 bytes of hex, no id): expedited upload of index:sub.
 std::string SdoUpload(uint16_t index, uint8_t sub);
 /// SDO request data: expedited download of `bytes` (1, 2, 4) to index:sub.
