@@ -223,6 +223,9 @@ class Ros2Drive {
     has_target_ = true;
   }
   void ClearTarget() { has_target_ = false; }
+  /// What RPDO1 carries as 0x6060 from the next tick on (a user's raw write of the mode
+  /// object; the driver itself only writes modes 0x6502 lists).
+  void SetModeByte(int8_t mode) { op_mode_cmd_ = mode; }
 
   /// Index in the bus log where the last homing start edge (RPDO1 with bit 4) was sent.
   std::optional<size_t> homing_start_index() const { return homing_start_index_; }
@@ -568,6 +571,52 @@ TEST_F(LelyRos2Canopen, Init_FaultResetEdgeEnableInModeZeroHomingMethod37_NoSpik
   EXPECT_TRUE(bus_->Received(0x087, from).empty()) << "no EMCY expected";
   // 0x6061 read by SDO also says 0.
   EXPECT_EQ(bus_->Sdo(SdoUpload(0x6061, 0), 2s), SdoUploadOk(kNode, 0x6061, 0, 0, 1));
+  // Set-points do nothing in mode 0: RPDO2 with 0x607A = +2000 and 0x60FF = 500 rpm.
+  const size_t setp = bus_->log().size();
+  for (int i = 0; i < 10; ++i) {
+    bus_->Send("307#D0070000F4010000");
+    bus_->RunFor(10ms);
+  }
+  bus_->RunFor(500ms);
+  EXPECT_LE(std::abs(drive_->tpdo().i32(0x6064) - p0), 4) << "moved in mode 0";
+  ExpectAtRest(setp);
+  EXPECT_EQ(drive_->state(), PowerState::kOperationEnabled);
+}
+
+TEST_F(LelyRos2Canopen, RefusedRpdoEntry_Emcy6320OncePerEpisode_ClearedWhenAppliedInFull) {
+  ASSERT_NO_FATAL_FAILURE(BootAndInit());
+  // 0x6060 = 2 (velocity mode, not in 0x6502) in RPDO1 for 20 ticks: one EMCY 0x6320,
+  // error register 0x21, manufacturer bytes 60 60 00 01 00 (0x6060:0 in RPDO1).
+  const size_t from = bus_->log().size();
+  drive_->SetModeByte(2);
+  bus_->RunFor(200ms);
+  std::vector<std::string> emcy;
+  for (const BusEvent& e : bus_->Received(0x087, from))
+    emcy.push_back(protocol::ToString(e.frame));
+  ASSERT_EQ(emcy.size(), 1u) << bus_->Describe(from);
+  EXPECT_EQ(emcy[0], "087#2063216060000100");
+  EXPECT_EQ(drive_->tpdo().i8(0x6061), 0) << "the refused mode is not applied";
+  EXPECT_EQ(drive_->state(), PowerState::kOperationEnabled);
+  // RPDO1 applied in full again: the error is cleared.
+  drive_->SetModeByte(0);
+  const auto clear = bus_->WaitId(0x087, 2s);
+  ASSERT_TRUE(clear) << bus_->Describe(from);
+  EXPECT_EQ(protocol::ToString(clear->frame).substr(0, 8), "087#0000");
+  // The same for an out-of-range 0x60FF in RPDO2 (beyond 0x607F): 60FF sub 0, RPDO2.
+  ASSERT_EQ(drive_->SwitchMode(3), "");
+  const size_t pv = bus_->log().size();
+  drive_->SetTarget(100000);
+  bus_->RunFor(200ms);
+  emcy.clear();
+  for (const BusEvent& e : bus_->Received(0x087, pv))
+    emcy.push_back(protocol::ToString(e.frame));
+  ASSERT_EQ(emcy.size(), 1u) << bus_->Describe(pv);
+  EXPECT_EQ(emcy[0], "087#206321FF60000200");
+  ExpectAtRest(pv);
+  drive_->SetTarget(0);
+  const auto clear2 = bus_->WaitId(0x087, 2s);
+  ASSERT_TRUE(clear2) << bus_->Describe(pv);
+  EXPECT_EQ(protocol::ToString(clear2->frame).substr(0, 8), "087#0000");
 }
 
 TEST_F(LelyRos2Canopen, ProfilePositionStreaming_NewTargetEveryTick_AcknowledgedAndReached) {
@@ -759,6 +808,10 @@ TEST_F(LelyRos2Canopen, MasterHeartbeatLost_Emcy8130FaultThenResetNodeAndBootAga
   std::printf("EMCY 0x8130 %.0f ms after the master's last heartbeat\n", after_ms);
   EXPECT_GE(after_ms, 2900.0) << "consumer time 3000 ms";
   EXPECT_EQ(bus_->Sdo(SdoUpload(0x603F, 0), 2s), SdoUploadOk(kNode, 0x603F, 0, 0x8130, 2));
+  // 0x6007 = 1: fault (0x6041 bit 3), read by SDO (no TPDO outside operational).
+  const std::string sw = bus_->Sdo(SdoUpload(0x6041, 0), 2s);
+  ASSERT_EQ(sw.substr(0, 12), "587#4B416000") << sw;
+  EXPECT_EQ(protocol::ParseCanFrame(sw).value().data[4] & 0x08, 0x08) << sw;
   // 0x1029:1 = 0: the node is pre-operational now.
   ASSERT_TRUE(bus_->WaitFrame("707#7F", 3s));
   // The master comes back: heartbeat again, NMT reset-node, and the whole boot again.
@@ -772,8 +825,17 @@ TEST_F(LelyRos2Canopen, MasterHeartbeatLost_Emcy8130FaultThenResetNodeAndBootAga
   ASSERT_TRUE(bus_->WaitFrame("707#7F", 1500ms)) << bus_->Describe(boot2);
   bus_->Send("000#0107");
   ASSERT_TRUE(bus_->WaitFrame("707#05", 2s));
+  const size_t init2 = bus_->log().size();
   ASSERT_EQ(drive_->Init(), "") << bus_->Describe(boot2);
   EXPECT_EQ(drive_->state(), PowerState::kOperationEnabled);
+  // If the node was still in Fault, init's fault-reset edge was 0x0100 then 0x0180 held.
+  bool fault = false;
+  for (const auto& s : drive_->tpdo().statuswords())
+    fault |= s.log_index >= init2 && DecodePowerState(s.statusword) == PowerState::kFault;
+  if (fault) {
+    EXPECT_NE(Hex(SentControlwords(init2)).find("0100 0180 0106 0107 010F"), std::string::npos)
+        << Hex(SentControlwords(init2));
+  }
 }
 
 }  // namespace
