@@ -6,6 +6,11 @@ add_library(gw_drive STATIC
   drive/axis.cpp
   drive/sim_axis_backend.cpp
   drive/cia402.cpp
+  drive/mode.cpp
+  drive/no_mode.cpp
+  drive/profile_position.cpp
+  drive/profile_velocity.cpp
+  drive/homing.cpp
   drive/drive.cpp)
 target_link_libraries(gw_drive PUBLIC gw_canopen gw_lm629 gw_sim_axis)
 target_compile_options(gw_drive PRIVATE -fno-exceptions)

@@ -27,12 +27,25 @@ constexpr double kI32Max = 2147483647.0;
 /// 0x6065 = FFFFFFFFh switches the following-error check off (CiA 402): LPES then gets
 /// its largest threshold, 7FFFh, the chip's own limit.
 constexpr uint32_t kFollowingErrorOff = 0xFFFFFFFFu;
-/// 0x6502: bit 0 profile position, bit 2 profile velocity, bit 5 homing (reference §2.5).
-constexpr uint32_t kSupportedModes = 0x00000025;
-constexpr int8_t kModeNone = 0;
-constexpr int8_t kModeProfilePosition = 1;
-constexpr int8_t kModeProfileVelocity = 3;
-constexpr int8_t kModeHoming = 6;
+// The modes of operation, one file each (mode.h): a new mode is one line here. 0x6502 (bit
+// n-1 for mode n) and the values 0x6060 accepts are derived from this table.
+constexpr ModeRegistration kModes[] = {
+    {0, &MakeNoMode},
+    {1, &MakeProfilePositionMode},
+    {3, &MakeProfileVelocityMode},
+    {6, &MakeHomingMode},
+};
+constexpr uint32_t SupportedModeBits() {
+  uint32_t bits = 0;
+  for (const ModeRegistration& m : kModes) {
+    if (m.id > 0)
+      bits |= 1u << (m.id - 1);
+  }
+  return bits;
+}
+/// 0x6502: bit 0 profile position, bit 2 profile velocity, bit 5 homing.
+constexpr uint32_t kSupportedModes = SupportedModeBits();
+static_assert(kSupportedModes == 0x00000025);
 
 constexpr OdEntry Var(uint16_t index,
                       std::string_view name,
@@ -208,30 +221,6 @@ SdoAbort RangeAbort(double value, double small) {
   return value < small ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh;
 }
 
-template <typename V>
-V Decode(std::span<const uint8_t> b) {
-  uint32_t raw = 0;
-  for (size_t i = 0; i < sizeof(V) && i < b.size(); ++i)
-    raw |= static_cast<uint32_t>(b[i]) << (8 * i);
-  return static_cast<V>(raw);
-}
-
-Result<void, lm629::Lm629Error> CheckStart(const Result<lm629::BusReply, lm629::Lm629Error>& r) {
-  if (!r.has_value())
-    return Unexpected(r.error());
-  return lm629::CheckStartReply(r->bytes());
-}
-
-// RSTI for the flags a new trajectory makes meaningless: command error, trajectory
-// complete, breakpoint (position error and index stay for the fault logic).
-lm629::BusBatch ClearMotionFlagsBatch() {
-  lm629::InterruptSet s;
-  s.command_error = true;
-  s.trajectory_complete = true;
-  s.breakpoint_reached = true;
-  return lm629::MakeResetInterruptsBatch(s);
-}
-
 }  // namespace
 
 SdoAbort ToSdoAbort(lm629::Lm629Error e) {
@@ -324,11 +313,34 @@ Result<std::unique_ptr<Drive>, lm629::Lm629Error> Drive::Create(const DriveConfi
 Drive::Drive(const DriveConfig& config, AxisBackend& axis, lm629::UnitConverter units)
     : config_(config), axis_(axis), units_(units) {
   locked_.insert(config.read_only_objects.begin(), config.read_only_objects.end());
+  for (const ModeRegistration& m : kModes)
+    modes_.emplace_back(m.id, m.make(*this));
+}
+
+DriveMode* Drive::FindMode(int8_t id) const {
+  for (const auto& [mode_id, mode] : modes_) {
+    if (mode_id == id)
+      return mode.get();
+  }
+  return nullptr;
+}
+
+void Drive::SelectMode(int8_t id) {
+  mode_ = id;
+  active_mode_ = FindMode(id);
+  GW_CHECK(active_mode_ != nullptr);
+  active_mode_->OnEnter();
+  od().Set<int8_t>(0x6061, 0, id);  // 0x6061 follows at once (python canopen polls it)
 }
 
 Drive::~Drive() { axis_.set_event_handler({}); }
 
 protocol::canopen::ObjectDictionary& Drive::od() { return node_->od(); }
+const protocol::canopen::ObjectDictionary& Drive::od() const { return node_->od(); }
+
+void Drive::Submit(const lm629::BusBatch& batch, AxisBackend::Completion done) {
+  axis_.Submit(batch, std::move(done));
+}
 
 template <typename V>
 V Drive::Get(uint16_t index, uint8_t sub) const {
@@ -358,8 +370,7 @@ void Drive::HookWrite(uint16_t index, uint8_t sub, protocol::canopen::OdWriteHoo
 void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
   node_ = &node;
   now_ = now;
-  mode_ = Get<int8_t>(0x6060);
-  od().Set<int8_t>(0x6061, 0, mode_);
+  SelectMode(Get<int8_t>(0x6060));
   InstallHooks();
   axis_.set_event_handler([this](AxisEventKind kind, TimePoint at) {
     now_ = std::max(now_, at);
@@ -367,16 +378,16 @@ void Drive::Attach(protocol::canopen::Node& node, TimePoint now) {
       case AxisEventKind::kChipReset:
         BeginOriginChange();  // its counter restarted at 0 at some moment before this event
         chip_initialized_ = false;
-        loaded_acceleration_word_.reset();
-        ForgetSetPointTrajectory();
+        chip_.acceleration_word.reset();
+        chip_.ForgetSetPoint();
         ResetModeState();
         RaiseFault(kFaultChipReset, protocol::canopen::kErrGeneric);
         StartInit();
         break;
       case AxisEventKind::kLinkLost:
         link_up_ = false;
-        velocity_history_.clear();   // the board may reset before it is back
-        ForgetSetPointTrajectory();  // the device may reset the chips before it is back
+        velocity_history_.clear();  // the board may reset before it is back
+        chip_.ForgetSetPoint();     // the device may reset the chips before it is back
         if (chip_initialized_)
           RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
         break;
@@ -423,32 +434,23 @@ void Drive::InstallHooks() {
           return Unexpected(SdoAbort::kDeviceState);  // no new motion once shutting down
         // Processed in Tick(): an RPDO mapping 0x6040 before 0x607A must see the new
         // target with the new-set-point edge (the whole PDO is written first).
-        pending_controlwords_.push_back(Decode<uint16_t>(v));
+        pending_controlwords_.push_back(DecodeLe<uint16_t>(v));
         return {};
       });
   HookWrite(
       0x6060, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-        const int8_t m = Decode<int8_t>(v);
+        const int8_t m = DecodeLe<int8_t>(v);
         // 0 = "no mode": ros2_canopen sends it in RPDO1 from activation until its first mode
         // switch (and after homing), and enables the drive in it (docs/cia402.md).
-        if (m != kModeNone && m != kModeProfilePosition && m != kModeProfileVelocity &&
-            m != kModeHoming)
+        if (FindMode(m) == nullptr)
           return Unexpected(SdoAbort::kInvalidValue);
         if (m != mode_) {
-          if (sm_.state() == PowerState::kOperationEnabled && Moving())
+          if (sm_.state() == PowerState::kOperationEnabled && active_mode_->Moving())
             StartStop(StopPurpose::kModeChange, false, false);
           const bool halted = halted_;  // Halt is the controlword's, not the mode's
           ResetModeState();
           halted_ = halted;
-          mode_ = m;
-          // Entering homing shows "not started" (bit 12 clear), never an earlier run's
-          // "attained": with it a master's start/attained checks pass without homing.
-          if (m == kModeHoming && homing_ == Homing::kAttained)
-            homing_ = Homing::kIdle;
-          // 0x6061 follows at once (python canopen polls it for 0.5 s).
-          od().Set<int8_t>(0x6061, 0, m);
-          if (m == kModeProfileVelocity)
-            velocity_dirty_ = true;
+          SelectMode(m);
         }
         UpdateStatusword();
         return {};
@@ -456,7 +458,7 @@ void Drive::InstallHooks() {
   HookWrite(0x6065,
             0,
             safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-              const uint32_t w = Decode<uint32_t>(v);
+              const uint32_t w = DecodeLe<uint32_t>(v);
               if (w != kFollowingErrorOff && w > lm629::kMaxPositionErrorThreshold)
                 return Unexpected(SdoAbort::kValueTooHigh);  // LPES holds 0..7FFFh
               if (w != Get<uint32_t>(0x6065))
@@ -478,26 +480,26 @@ void Drive::InstallHooks() {
   HookWrite(0x607D,
             1,
             safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-              if (Decode<int32_t>(v) > Get<int32_t>(0x607D, 2))
+              if (DecodeLe<int32_t>(v) > Get<int32_t>(0x607D, 2))
                 return Unexpected(SdoAbort::kMaxLessThanMin);
               return {};
             }));
   HookWrite(0x607D,
             2,
             safety([this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-              if (Decode<int32_t>(v) < Get<int32_t>(0x607D, 1))
+              if (DecodeLe<int32_t>(v) < Get<int32_t>(0x607D, 1))
                 return Unexpected(SdoAbort::kMaxLessThanMin);
               return {};
             }));
   HookWrite(
       0x607F, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-        const uint32_t rpm = Decode<uint32_t>(v);
+        const uint32_t rpm = DecodeLe<uint32_t>(v);
         if (!units_.VelocityWordFromRpm(rpm).has_value())
           return Unexpected(SdoAbort::kValueTooHigh);
         return {};
       });
   auto velocity = [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-    const uint32_t rpm = Decode<uint32_t>(v);
+    const uint32_t rpm = DecodeLe<uint32_t>(v);
     if (rpm == 0)
       return Unexpected(SdoAbort::kValueTooLow);  // a move at 0 rpm never ends
     if (rpm > Get<uint32_t>(0x607F) || !units_.VelocityWordFromRpm(rpm).has_value())
@@ -508,7 +510,7 @@ void Drive::InstallHooks() {
   HookWrite(0x6099, 1, velocity);
   HookWrite(0x6099, 2, velocity);
   auto acceleration = [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-    const uint32_t rpm_s = Decode<uint32_t>(v);
+    const uint32_t rpm_s = DecodeLe<uint32_t>(v);
     // 1 rpm/s is 0.29 of the chip's 16.16 step at 8 MHz / 4096 counts: it rounds to 0.
     if (rpm_s == 0 || !units_.AccelerationWordFromRpmPerS(rpm_s).has_value())
       return Unexpected(RangeAbort(rpm_s, 100.0));
@@ -520,28 +522,23 @@ void Drive::InstallHooks() {
   HookWrite(0x609A, 0, acceleration);
   HookWrite(
       0x607A, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-        const int64_t counts = int64_t{Decode<int32_t>(v)} - home_offset_applied_;
+        const int64_t counts = int64_t{DecodeLe<int32_t>(v)} - frame_.home_offset_applied;
         if (!units_.PositionFromIncrements(counts).has_value())
           return Unexpected(counts < 0 ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh);
         return {};
       });
   HookWrite(
       0x60FF, 0, [this](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-        const int32_t rpm = Decode<int32_t>(v);
+        const int32_t rpm = DecodeLe<int32_t>(v);
         const int64_t magnitude = std::llabs(int64_t{rpm});
         if (magnitude > Get<uint32_t>(0x607F) ||
             !units_.VelocityCommandFromRpm(static_cast<double>(rpm)).has_value())
           return Unexpected(rpm < 0 ? SdoAbort::kValueTooLow : SdoAbort::kValueTooHigh);
-        // PVM applies a new target at once from the next Tick. The value the chip already runs
-        // (ros2_canopen rewrites 0x60FF every 10 ms) changes nothing: no batch, and the
-        // velocity window timer of bit 10 keeps running.
-        if (!running_velocity_rpm_.has_value() ||
-            *running_velocity_rpm_ != static_cast<double>(rpm))
-          velocity_dirty_ = true;
+        active_mode_->OnWrite(0x60FF, v);  // PVM applies a new target at the next Tick
         return {};
       });
   HookWrite(0x6098, 0, [](const OdEntry&, std::span<const uint8_t> v) -> Result<void, SdoAbort> {
-    const int8_t method = Decode<int8_t>(v);
+    const int8_t method = DecodeLe<int8_t>(v);
     if (method != 33 && method != 34 && method != 35 && method != 37)
       return Unexpected(SdoAbort::kInvalidValue);  // index pulse or current position
     return {};
@@ -569,10 +566,6 @@ void Drive::InstallHooks() {
 // Chip operations.
 // ---------------------------------------------------------------------------------------
 
-void Drive::Submit(const lm629::BusBatch& batch, AxisBackend::Completion done) {
-  axis_.Submit(batch, std::move(done));
-}
-
 lm629::FilterParams Drive::Filter() const {
   lm629::FilterParams f;
   f.derivative_sampling = Get<uint8_t>(kObjDerivativeSampling);
@@ -585,8 +578,8 @@ lm629::FilterParams Drive::Filter() const {
 
 void Drive::StartInit() {
   init_in_flight_ = true;
-  BeginOriginChange();         // RESET zeroes the chip's position counter
-  ForgetSetPointTrajectory();  // the reset clears the trajectory registers
+  BeginOriginChange();     // RESET zeroes the chip's position counter
+  chip_.ForgetSetPoint();  // and clears the trajectory registers
   auto ok = std::make_shared<bool>(true);
   Submit(lm629::MakeResetBatch(), [ok](Result<lm629::BusReply, lm629::Lm629Error> r) {
     *ok = *ok && r.has_value() && lm629::CheckResetReply(r->bytes()).has_value();
@@ -670,8 +663,7 @@ void Drive::SubmitMotorOff(std::function<void()> then) {
   p.stop = lm629::StopMode::kMotorOff;
   auto b = lm629::MakeLoadAndStartBatch(p);
   GW_CHECK(b.has_value());
-  velocity_running_ = false;
-  running_velocity_rpm_.reset();
+  ChipStopped();
   Submit(*b, [then = std::move(then)](Result<lm629::BusReply, lm629::Lm629Error>) {
     if (then)
       then();
@@ -688,17 +680,6 @@ void Drive::SubmitClearFlags(std::function<void()> then) {
            if (then)
              then();
          });
-}
-
-// The LM629 has ONE acceleration register, used for speeding up and slowing down alike.
-// Choice (docs/cia402.md): a move uses min(0x6083, 0x6084), so neither ramp is steeper than
-// the master asked for.
-Result<uint32_t, SdoAbort> Drive::AccelerationWord() const {
-  const uint32_t rpm_s = std::min(Get<uint32_t>(0x6083), Get<uint32_t>(0x6084));
-  auto w = units_.AccelerationWordFromRpmPerS(rpm_s);
-  if (!w.has_value())
-    return Unexpected(ToSdoAbort(w.error()));
-  return *w;
 }
 
 // PVM quick stop ramp: LTRJ (velocity mode, same direction and velocity, acceleration :=
@@ -718,14 +699,14 @@ std::optional<lm629::BusBatch> Drive::QuickStopAccelerationBatch(double running_
   auto b = lm629::MakeLoadAndStartBatch(p);
   if (!b.has_value())
     return std::nullopt;
-  loaded_acceleration_word_ = p.acceleration;
-  ForgetSetPointTrajectory();
+  chip_.acceleration_word = p.acceleration;
+  chip_.ForgetSetPoint();
   return *b;
 }
 
-void Drive::ForgetSetPointTrajectory() {
-  setpoint_acceleration_word_.reset();
-  setpoint_velocity_word_.reset();
+void Drive::ChipStopped() {
+  for (const auto& [id, mode] : modes_)
+    mode->OnChipStopped();
 }
 
 void Drive::StartStop(StopPurpose purpose,
@@ -736,8 +717,7 @@ void Drive::StartStop(StopPurpose purpose,
   job.purpose = purpose;
   job.motor_off_after = motor_off_after;
   stop_ = job;
-  velocity_running_ = false;
-  running_velocity_rpm_.reset();
+  ChipStopped();
   lm629::TrajectoryParams p;
   p.stop = abrupt ? lm629::StopMode::kAbruptly : lm629::StopMode::kSmoothly;
   auto stop = lm629::MakeLoadAndStartBatch(p);
@@ -783,7 +763,7 @@ void Drive::FinishStop() {
         ApplyTransition(sm_.OnReactionComplete(qs));
         break;
       case StopPurpose::kHalt:
-        target_reached_ = true;  // halted and standing still (reference §2.6)
+        active_mode_->OnHaltStopped();  // halted and standing still
         break;
       case StopPurpose::kDisable:
       case StopPurpose::kModeChange:
@@ -832,7 +812,7 @@ void Drive::CompleteFaultReset() {
 // is off, so the few counts it may coast between the last snapshot and RESET are the error).
 void Drive::ReinitialiseKeepingPosition() {
   if (last_telemetry_)
-    home_offset_applied_ += last_telemetry_->real_position_counts;
+    frame_.home_offset_applied += last_telemetry_->real_position_counts;
   chip_initialized_ = false;
   last_telemetry_.reset();
   velocity_history_.clear();
@@ -866,9 +846,9 @@ void Drive::ApplyTransition(const Transition& t) {
       stop_.reset();
       SubmitEnable();
       if (last_telemetry_)
-        last_target_user_ = last_telemetry_->real_position_counts + home_offset_applied_;
-      if (mode_ == kModeProfileVelocity)
-        velocity_dirty_ = true;
+        frame_.last_target_user =
+            last_telemetry_->real_position_counts + frame_.home_offset_applied;
+      active_mode_->OnEnabled();
       break;
     case 5:  // disable operation: 0x605C
     case 8:  // shutdown: 0x605B
@@ -890,10 +870,8 @@ void Drive::ApplyTransition(const Transition& t) {
     case 11: {
       const int16_t qs = Get<int16_t>(0x605A);
       // What the chip runs now in profile velocity mode (before ResetModeState forgets it).
-      // (A plain double and flag: GCC 12 -O2 warns maybe-uninitialized on a copied optional.)
-      const bool pvm_running =
-          mode_ == kModeProfileVelocity && velocity_running_ && running_velocity_rpm_.has_value();
-      const double running_rpm = pvm_running ? *running_velocity_rpm_ : 0.0;
+      double running_rpm = 0.0;
+      const bool pvm_running = active_mode_->RunningVelocityRpm(running_rpm);
       ResetModeState();
       if (t.count == 2) {  // option 0: coast (11 + 12)
         stop_.reset();
@@ -953,310 +931,33 @@ void Drive::RaiseFault(uint16_t code, uint8_t register_bits) {
 }
 
 void Drive::ResetModeState() {
-  set_point_ack_ = false;
-  set_point_in_flight_ = false;
-  active_.reset();
-  buffered_.reset();
-  in_window_since_.reset();
-  target_reached_ = false;
-  velocity_running_ = false;
-  running_velocity_rpm_.reset();
-  velocity_in_window_ = false;
-  velocity_window_since_.reset();
+  for (const auto& [id, mode] : modes_)
+    mode->Reset();
   halted_ = false;
-  index_searching_ = false;
-  if (homing_ == Homing::kInProgress)
-    homing_ = Homing::kIdle;
-  if (homing_ != Homing::kAttained)
-    homing_ = Homing::kIdle;
 }
 
-bool Drive::Moving() const {
-  return velocity_running_ || set_point_in_flight_ || (active_.has_value() && !target_reached_);
-}
-
+// Halt (bit 8) is the drive's; the rest of the controlword is the selected mode's.
 void Drive::ModeSpecific(uint16_t cw, uint16_t previous_cw) {
   const bool halt = (cw & kCwHalt) != 0;
-  const bool new_set_point_edge = (cw & kCwNewSetPoint) != 0 && (previous_cw & kCwNewSetPoint) == 0;
-  if (mode_ == kModeNone) {
-    // No mode: the servo holds the position it was enabled at and set-points do nothing.
-    // Halt is remembered (no stop to run) so a switch to a mode with halt set stays halted.
+  if (!active_mode_->HaltStops()) {
+    // Nothing to stop (no mode): halt is remembered, so a switch to a mode with halt set
+    // stays still until it is released.
     halted_ = halt;
     return;
   }
   if (halt && !halted_) {
     halted_ = true;
-    active_.reset();
-    buffered_.reset();
-    set_point_ack_ = false;
-    target_reached_ = false;
+    active_mode_->OnHalt();
     // 0x605D: 1 = slow-down ramp (the chip's acceleration); 2-4 = abrupt stop.
     StartStop(StopPurpose::kHalt, Get<int16_t>(0x605D) != 1, false);
     return;
   }
   if (!halt && halted_) {
-    // Choice (UNCERTAIN on EPOS, reference §2.6): releasing halt does not resume a PPM move;
-    // PVM runs the target velocity again.
     halted_ = false;
-    if (mode_ == kModeProfileVelocity)
-      velocity_dirty_ = true;
+    active_mode_->OnHaltReleased();
   }
-  if (halted_)
-    return;
-  switch (mode_) {
-    case kModeProfilePosition:
-      if ((cw & kCwNewSetPoint) == 0 && set_point_ack_ && !buffered_.has_value())
-        set_point_ack_ = false;  // handshake: the master cleared bit 4 after seeing bit 12
-      if (new_set_point_edge)
-        StartSetPoint(cw);
-      break;
-    case kModeProfileVelocity:
-      if (!running_velocity_rpm_.has_value() ||
-          *running_velocity_rpm_ != static_cast<double>(Get<int32_t>(0x60FF)))
-        velocity_dirty_ = true;
-      break;
-    case kModeHoming:
-      if (new_set_point_edge)
-        StartHoming();
-      break;
-    default:
-      break;
-  }
-}
-
-void Drive::StartSetPoint(uint16_t cw) {
-  if (set_point_in_flight_ || (set_point_ack_ && buffered_.has_value()))
-    return;  // buffer full: the edge is ignored (bit 12 stays 1)
-  const int32_t target = Get<int32_t>(0x607A);
-  const bool relative = (cw & kCwRelative) != 0;
-  const int64_t user = relative ? int64_t{last_target_user_} + target : int64_t{target};
-  // Software limits first: nothing outside 0x607D reaches the chip.
-  if (user < Get<int32_t>(0x607D, 1) || user > Get<int32_t>(0x607D, 2)) {
-    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
-    return;
-  }
-  const auto counts = units_.PositionFromIncrements(user - home_offset_applied_);
-  if (!counts.has_value()) {
-    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
-    return;
-  }
-  SetPoint sp;
-  sp.target_counts = *counts;
-  sp.target_user = static_cast<int32_t>(user);
-  const bool immediate = (cw & kCwChangeImmediately) != 0;
-  if (!immediate && active_.has_value() && !target_reached_) {
-    buffered_ = sp;  // one slot; started when the present move reaches its target
-    set_point_ack_ = true;
-    last_target_user_ = sp.target_user;
-    return;
-  }
-  RunSetPoint(sp);
-}
-
-void Drive::RunSetPoint(const SetPoint& sp) {
-  auto acc = AccelerationWord();
-  auto vel = units_.VelocityWordFromRpm(Get<uint32_t>(0x6081));
-  if (!acc.has_value() || !vel.has_value()) {
-    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-    return;
-  }
-  lm629::TrajectoryParams p;
-  p.mode = lm629::TrajectoryMode::Position();
-  // The chip refuses an acceleration change during a position-mode move (command error):
-  // a changed 0x6083/0x6084 then waits for the next move from standstill.
-  const bool moving = active_.has_value() && !target_reached_;
-  // Datasheet p20: A must not exceed V; a slow move gets a gentler ramp (docs/cia402.md).
-  const uint32_t acc_word = std::min(*acc, *vel);
-  if (setpoint_acceleration_word_ != acc_word && (!moving || loaded_acceleration_word_ == acc_word))
-    p.acceleration = acc_word;
-  if (setpoint_velocity_word_ != *vel)
-    p.velocity = *vel;
-  p.position = sp.target_counts;
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  if (!start.has_value()) {
-    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-    return;
-  }
-  lm629::BusBatch b = ClearMotionFlagsBatch();
-  b.Append(*start);
-  set_point_in_flight_ = true;
-  target_reached_ = false;
-  in_window_since_.reset();
-  last_target_user_ = sp.target_user;
-  const std::optional<uint32_t> acc_loaded = p.acceleration;
-  const uint32_t vel_word = *vel;
-  Submit(b, [this, sp, acc_loaded, vel_word](Result<lm629::BusReply, lm629::Lm629Error> r) {
-    if (!set_point_in_flight_)
-      return;  // superseded (halt, quick stop, fault, mode change)
-    set_point_in_flight_ = false;
-    const auto ok = CheckStart(r);
-    if (!ok.has_value()) {
-      ForgetSetPointTrajectory();  // whether the chip took the LTRJ is unknown
-      if (ok.error() == lm629::Lm629Error::kCommandError)
-        RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-      else
-        RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
-      return;
-    }
-    if (acc_loaded)
-      loaded_acceleration_word_ = acc_loaded;
-    setpoint_acceleration_word_ = loaded_acceleration_word_;
-    setpoint_velocity_word_ = vel_word;
-    // The chip accepted the set-point: acknowledge (bit 12), track it for bit 10.
-    set_point_ack_ = true;
-    active_ = sp;
-    const std::optional<AxisTelemetry> t = axis_.telemetry();
-    active_after_sequence_ = t ? t->sequence : 0;
-    UpdateStatusword();
-  });
-}
-
-void Drive::StartVelocity() {
-  velocity_dirty_ = false;
-  const int32_t rpm = Get<int32_t>(0x60FF);
-  auto cmd = units_.VelocityCommandFromRpm(static_cast<double>(rpm));
-  auto acc = AccelerationWord();
-  if (!cmd.has_value() || !acc.has_value()) {
-    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-    return;
-  }
-  lm629::TrajectoryParams p;
-  p.mode = lm629::TrajectoryMode::Velocity(cmd->direction);
-  if (cmd->word == 0) {
-    // Target 0: a smooth stop at the loaded acceleration (LTRJ would refuse V = 0 < A).
-    p.stop = lm629::StopMode::kSmoothly;
-  } else {
-    // Datasheet p20: A must not exceed V; a slow target gets a gentler ramp (docs/cia402.md).
-    p.acceleration = std::min(*acc, cmd->word);
-    p.velocity = cmd->word;
-  }
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  if (!start.has_value()) {
-    RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-    return;
-  }
-  lm629::BusBatch b = ClearMotionFlagsBatch();
-  b.Append(*start);
-  running_velocity_rpm_ = static_cast<double>(rpm);
-  velocity_running_ = rpm != 0;
-  ForgetSetPointTrajectory();
-  velocity_in_window_ = false;
-  velocity_window_since_.reset();
-  const uint32_t word = p.acceleration.value_or(loaded_acceleration_word_.value_or(0));
-  Submit(b, [this, word](Result<lm629::BusReply, lm629::Lm629Error> r) {
-    const auto ok = CheckStart(r);
-    if (!ok.has_value()) {
-      if (ok.error() == lm629::Lm629Error::kCommandError)
-        RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
-      else
-        RaiseFault(kFaultLinkOrTelemetry, protocol::canopen::kErrCommunication);
-      return;
-    }
-    loaded_acceleration_word_ = word;
-  });
-}
-
-// Methods 35 and 37: the present position is home. DFH zeroes the chip's counter; 0x6064
-// then reads 0x607C there (0x6064 = chip counts + home offset; docs/cia402.md).
-void Drive::StartHoming() {
-  homing_ = Homing::kInProgress;
-  referenced_ = false;
-  const int8_t method = Get<int8_t>(0x6098);
-  if (method == 33 || method == 34) {
-    StartIndexHoming(method == 34);
-    return;
-  }
-  BeginOriginChange();  // DFH zeroes the chip's position counter
-  Submit(lm629::MakeSimpleCommandBatch(lm629::Lm629Command::kDefineHome),
-         [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
-           EndOriginChange();
-           if (homing_ != Homing::kInProgress)
-             return;
-           if (!r.has_value()) {
-             homing_ = Homing::kError;
-             UpdateStatusword();
-             return;
-           }
-           home_offset_applied_ = Get<int32_t>(0x607C);
-           last_target_user_ = home_offset_applied_;
-           referenced_ = true;
-           homing_ = Homing::kAttained;
-           UpdateStatusword();
-         });
-}
-
-// Methods 33 (negative) and 34 (positive): run at the zero-search speed 0x6099:2 with the
-// homing acceleration 0x609A until the chip latches the index (SIP; status bit 3), then stop
-// smoothly and read the latched position (RDIP). The index becomes 0x607C in 0x6064; the axis
-// stays where the stop ramp ended (it does not move back onto the index: choice).
-void Drive::StartIndexHoming(bool positive) {
-  auto vel = units_.VelocityWordFromRpm(Get<uint32_t>(0x6099, 2));
-  auto acc = units_.AccelerationWordFromRpmPerS(Get<uint32_t>(0x609A));
-  if (!vel.has_value() || !acc.has_value()) {
-    homing_ = Homing::kError;
-    return;
-  }
-  lm629::InterruptSet clear;
-  clear.index_pulse = true;
-  clear.command_error = true;
-  clear.trajectory_complete = true;
-  lm629::BusBatch b = lm629::MakeResetInterruptsBatch(clear);
-  b.Append(lm629::MakeSimpleCommandBatch(lm629::Lm629Command::kSetIndexPosition));
-  lm629::TrajectoryParams p;
-  p.mode = lm629::TrajectoryMode::Velocity(positive ? lm629::Direction::kForward
-                                                    : lm629::Direction::kReverse);
-  p.acceleration = std::min(*acc, *vel);
-  p.velocity = *vel;
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  if (!start.has_value()) {
-    homing_ = Homing::kError;
-    return;
-  }
-  b.Append(*start);
-  loaded_acceleration_word_ = p.acceleration;
-  ForgetSetPointTrajectory();
-  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
-    if (homing_ != Homing::kInProgress)
-      return;
-    if (!CheckStart(r).has_value()) {
-      homing_ = Homing::kError;
-      UpdateStatusword();
-      return;
-    }
-    const std::optional<AxisTelemetry> t = axis_.telemetry();
-    index_search_after_sequence_ = t ? t->sequence : 0;
-    index_searching_ = true;
-  });
-}
-
-void Drive::FinishIndexHoming() {
-  index_searching_ = false;
-  lm629::TrajectoryParams p;
-  p.stop = lm629::StopMode::kSmoothly;
-  auto stop = lm629::MakeLoadAndStartBatch(p);
-  GW_CHECK(stop.has_value());
-  lm629::BusBatch b = *stop;
-  b.Append(lm629::MakeReadBatch(lm629::Lm629Command::kReadIndexPosition));
-  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
-    if (homing_ != Homing::kInProgress)
-      return;
-    if (!r.has_value() || r->size() != 5) {
-      homing_ = Homing::kError;
-      UpdateStatusword();
-      return;
-    }
-    const auto index = lm629::DecodePositionReply(r->bytes().subspan(1, 4));
-    if (!index.has_value()) {
-      homing_ = Homing::kError;
-      UpdateStatusword();
-      return;
-    }
-    home_offset_applied_ = Get<int32_t>(0x607C) - *index;
-    last_target_user_ = Get<int32_t>(0x607C);
-    referenced_ = true;
-    homing_ = Homing::kAttained;
-    UpdateStatusword();
-  });
+  if (!halted_)
+    active_mode_->OnControlword(cw, previous_cw);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1331,10 +1032,10 @@ void Drive::UpdateFromTelemetry() {
     od().Set<int32_t>(0x6069, 0, static_cast<int32_t>(std::lround(counts_per_s)));
   }
   last_telemetry_ = t;
-  const int32_t pos_user = t->real_position_counts + home_offset_applied_;
+  const int32_t pos_user = t->real_position_counts + frame_.home_offset_applied;
   od().Set<int32_t>(0x6063, 0, t->real_position_counts);
   od().Set<int32_t>(0x6064, 0, pos_user);
-  od().Set<int32_t>(0x6062, 0, t->desired_position_counts + home_offset_applied_);
+  od().Set<int32_t>(0x6062, 0, t->desired_position_counts + frame_.home_offset_applied);
   od().Set<int32_t>(
       0x606B,
       0,
@@ -1356,81 +1057,23 @@ void Drive::UpdateFromTelemetry() {
   if ((t->status & lm629::kStatusCommandError) != 0)
     RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
 
-  if (sm_.state() != PowerState::kOperationEnabled)
-    return;
-  if (mode_ == kModeProfileVelocity && velocity_running_ &&
-      (pos_user < Get<int32_t>(0x607D, 1) || pos_user > Get<int32_t>(0x607D, 2))) {
-    RaiseFault(kFaultSoftwareLimit, protocol::canopen::kErrDeviceProfile);
-    return;
-  }
-  if (mode_ == kModeProfilePosition && active_.has_value() && !target_reached_ &&
-      t->sequence > active_after_sequence_) {
-    const bool complete = (t->status & lm629::kStatusTrajectoryComplete) != 0;
-    const bool inside =
-        std::llabs(int64_t{pos_user} - active_->target_user) <= int64_t{Get<uint32_t>(0x6067)};
-    if (complete && inside) {
-      if (!in_window_since_)
-        in_window_since_ = t->sampled_at;
-      if (t->sampled_at - *in_window_since_ >= std::chrono::milliseconds(Get<uint16_t>(0x6068))) {
-        target_reached_ = true;
-        if ((sm_.last_controlword() & kCwNewSetPoint) == 0 && !buffered_.has_value())
-          set_point_ack_ = false;
-        if (buffered_.has_value()) {
-          const SetPoint next = *buffered_;
-          buffered_.reset();
-          set_point_ack_ = false;
-          RunSetPoint(next);
-        }
-      }
-    } else {
-      in_window_since_.reset();
-    }
-  }
-  if (mode_ == kModeHoming && index_searching_ && t->sequence > index_search_after_sequence_ &&
-      (t->status & lm629::kStatusIndexPulse) != 0)
-    FinishIndexHoming();
-  if (mode_ == kModeProfileVelocity) {
-    const double target = running_velocity_rpm_.value_or(0.0);
-    const bool inside = std::fabs(velocity_actual_rpm_ - target) <= Get<uint16_t>(0x606D);
-    if (inside) {
-      if (!velocity_window_since_)
-        velocity_window_since_ = t->sampled_at;
-      velocity_in_window_ = t->sampled_at - *velocity_window_since_ >=
-                            std::chrono::milliseconds(Get<uint16_t>(0x606E));
-    } else {
-      velocity_window_since_.reset();
-      velocity_in_window_ = false;
-    }
-  }
+  if (sm_.state() == PowerState::kOperationEnabled)
+    active_mode_->OnTelemetry(*t, pos_user);
 }
 
 void Drive::UpdateStatusword() {
   StatusFlags f;
   f.remote = remote_;
-  f.manufacturer15 = referenced_;
+  f.manufacturer15 = frame_.referenced;
   const PowerState s = sm_.state();
   if (s == PowerState::kOperationEnabled) {
-    switch (mode_) {
-      case kModeProfilePosition:
-        f.target_reached = target_reached_;
-        f.mode_bit12 = set_point_ack_;
-        f.mode_bit13 = following_error_;
-        break;
-      case kModeProfileVelocity:
-        f.target_reached = halted_ ? target_reached_ : velocity_in_window_;
-        f.mode_bit12 = std::fabs(velocity_actual_rpm_) <= Get<uint16_t>(0x606D);
-        break;
-      case kModeHoming:
-        f.target_reached = homing_ != Homing::kInProgress;
-        f.mode_bit12 = homing_ == Homing::kAttained;
-        f.mode_bit13 = homing_ == Homing::kError;
-        break;
-      default:
-        break;
-    }
+    const ModeBits bits = active_mode_->Status(halted_);
+    f.target_reached = bits.bit10;
+    f.mode_bit12 = bits.bit12;
+    f.mode_bit13 = bits.bit13;
   }
   if (s == PowerState::kFault || s == PowerState::kFaultReactionActive)
-    f.mode_bit13 = following_error_ && mode_ == kModeProfilePosition;
+    f.mode_bit13 = following_error_ && active_mode_->ReportsFollowingErrorInFault();
   statusword_ = ComposeStatusword(s, f);
   if (node_ != nullptr)
     od().Set<uint16_t>(0x6041, 0, statusword_);
@@ -1482,9 +1125,9 @@ void Drive::Tick(TimePoint now) {
       SubmitPositionErrorThreshold();
     }
   }
-  if (velocity_dirty_ && sm_.state() == PowerState::kOperationEnabled &&
-      mode_ == kModeProfileVelocity && !halted_ && !stop_.has_value() && !shutting_down())
-    StartVelocity();
+  if (sm_.state() == PowerState::kOperationEnabled && !halted_ && !stop_.has_value() &&
+      !shutting_down())
+    active_mode_->Tick();
   StepShutdown();
   UpdateStatusword();
   FlushNodeEvents();
@@ -1552,8 +1195,7 @@ void Drive::SubmitShutdownMotorOff() {
   p.stop = lm629::StopMode::kMotorOff;
   auto b = lm629::MakeLoadAndStartBatch(p);
   GW_CHECK(b.has_value());
-  velocity_running_ = false;
-  running_velocity_rpm_.reset();
+  ChipStopped();
   // Done either way: confirmed by the chip, or the link failed and nothing more can be done.
   Submit(*b, [this](Result<lm629::BusReply, lm629::Lm629Error>) {
     shutdown_ = Shutdown::kDone;
@@ -1608,11 +1250,13 @@ void Drive::OnNmt(protocol::canopen::NmtState from,
     if (chip_initialized_)
       (void)sm_.Start();
     active_faults_.clear();
+    for (const auto& [id, mode] : modes_)
+      mode->OnResetApplication();
+    frame_ = PositionFrame{};
     mode_ = Get<int8_t>(0x6060);
+    active_mode_ = FindMode(mode_);
+    GW_CHECK(active_mode_ != nullptr);
     od().Set<int8_t>(0x6061, 0, mode_);
-    home_offset_applied_ = 0;
-    referenced_ = false;
-    homing_ = Homing::kIdle;
     filter_dirty_ = threshold_dirty_ = true;
   }
   UpdateStatusword();

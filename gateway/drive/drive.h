@@ -1,9 +1,10 @@
-// tvs::gateway::Drive: the CiA 402 drive of the TVS axis (reference/canopen.md §2-§3,
-// docs/cia402.md). It owns the CiA 402 objects (OdEntries(): rows the Node merges into its
-// dictionary), runs the power state machine (cia402.h) and the modes profile position (1),
-// profile velocity (3) and homing (6, methods 35/37), and turns them into LM629 operations
-// sent through an AxisBackend (axis.h). It never waits for the chip: SDO reads and TPDOs are
-// served from the backend's latest telemetry, refused (0x06060000) when that is stale.
+// tvs::gateway::Drive: the CiA 402 drive of the TVS axis (docs/cia402.md). It owns the CiA 402
+// objects (OdEntries(): rows the Node merges into its dictionary), runs the power state
+// machine (cia402.h), halt, stops and faults, and dispatches to the selected mode of operation
+// (mode.h: no mode 0, profile position 1, profile velocity 3, homing 6, each in its own file),
+// whose LM629 operations go through an AxisBackend (axis.h). It never waits for the chip: SDO reads
+// and TPDOs are served from the backend's latest telemetry, refused (0x06060000) when that is
+// stale.
 //
 // The statusword reports only what the chip confirmed (DESIGN.md): bit 12 (set-point
 // acknowledge) once the LTRJ+STT batch completed without command error, bit 10 (target
@@ -27,6 +28,7 @@
 
 #include "gateway/drive/axis.h"
 #include "gateway/drive/cia402.h"
+#include "gateway/drive/mode.h"
 #include "lm629/error.h"
 #include "lm629/operations.h"
 #include "lm629/units.h"
@@ -75,7 +77,7 @@ struct DriveConfig {
   Duration init_retry = std::chrono::milliseconds(500);
 };
 
-class Drive {
+class Drive final : private ModeContext {
  public:
   /// The drive's dictionary rows (CiA 402 + LM629-only objects), sorted.
   static std::span<const protocol::canopen::OdEntry> OdEntries();
@@ -95,7 +97,7 @@ class Drive {
                                                                   AxisBackend& axis);
   Drive(const Drive&) = delete;
   Drive& operator=(const Drive&) = delete;
-  ~Drive();
+  ~Drive();  // not virtual: ModeContext is private and its destructor protected
 
   /// Installs the object hooks on `node` (which must hold OdEntries() and outlive the drive)
   /// and starts the chip initialisation (RESET check, MSKI, LPES, LFIL+UDF) at `now`. The
@@ -132,7 +134,7 @@ class Drive {
   PowerState state() const { return sm_.state(); }
   uint16_t statusword() const { return statusword_; }
   bool chip_initialized() const { return chip_initialized_; }
-  const lm629::UnitConverter& units() const { return units_; }
+  const lm629::UnitConverter& units() const override { return units_; }
 
  private:
   enum class StopPurpose : uint8_t { kHalt, kQuickStop, kFaultReaction, kDisable, kModeChange };
@@ -142,14 +144,25 @@ class Drive {
     bool acked = false;            // stop batch completed
     uint32_t after_sequence = 0;   // standstill must be seen in a later snapshot
   };
-  struct SetPoint {
-    int32_t target_counts = 0;  // chip frame
-    int32_t target_user = 0;    // 0x6064 frame
-  };
-
   Drive(const DriveConfig& config, AxisBackend& axis, lm629::UnitConverter units);
 
   protocol::canopen::ObjectDictionary& od();
+  // ModeContext.
+  const protocol::canopen::ObjectDictionary& od() const override;
+  std::optional<AxisTelemetry> telemetry() const override { return axis_.telemetry(); }
+  void Submit(const lm629::BusBatch& batch, AxisBackend::Completion done) override;
+  void RaiseFault(uint16_t code, uint8_t register_bits) override;
+  void StatusChanged() override { UpdateStatusword(); }
+  ChipTrajectory& chip() override { return chip_; }
+  PositionFrame& frame() override { return frame_; }
+  void BeginOriginChange() override;
+  void EndOriginChange() override;
+  double velocity_actual_rpm() const override { return velocity_actual_rpm_; }
+  bool following_error() const override { return following_error_; }
+  uint16_t last_controlword() const override { return sm_.last_controlword(); }
+
+  DriveMode* FindMode(int8_t id) const;
+  void SelectMode(int8_t id);
   template <typename T>
   T Get(uint16_t index, uint8_t sub = 0) const;
   void InstallHooks();
@@ -160,7 +173,6 @@ class Drive {
   bool SameAsStored(const protocol::canopen::OdEntry& e, std::span<const uint8_t> v) const;
 
   // Chip operations.
-  void Submit(const lm629::BusBatch& batch, AxisBackend::Completion done);
   void StartInit();
   void ReinitialiseKeepingPosition();
   void OnInitDone(bool ok);
@@ -177,36 +189,20 @@ class Drive {
                  const std::optional<lm629::BusBatch>& before = std::nullopt);
   std::optional<lm629::BusBatch> QuickStopAccelerationBatch(double running_rpm);
   void StepStop();
-  Result<uint32_t, protocol::canopen::SdoAbort> AccelerationWord() const;
+  /// A stop or motor-off replaced the chip's trajectory: every mode forgets what it ran.
+  void ChipStopped();
 
   // State machine glue.
   void OnControlwordWrite(uint16_t cw);
   void ApplyTransition(const Transition& t);
-  void RaiseFault(uint16_t code, uint8_t register_bits);
   bool FaultConditionsPersist() const;
   void CompleteFaultReset();
   void FinishStop();
   void ModeSpecific(uint16_t cw, uint16_t previous_cw);
-  void StartSetPoint(uint16_t cw);
-  /// The chip's trajectory registers are no longer known to hold the last set-point's A and V.
-  void ForgetSetPointTrajectory();
-  void RunSetPoint(const SetPoint& sp);
   void ResetModeState();
-  bool Moving() const;
   void FlushNodeEvents();
-  void StartVelocity();
-  void StartHoming();
-  void StartIndexHoming(bool positive);
-  void FinishIndexHoming();
 
   // Telemetry.
-  /// The chip's position origin is about to change (DFH, RESET) or changed at an unknown
-  /// moment (chip reset): 0x606C/0x6069 hold their last value and the velocity history is
-  /// dropped, so no slope is ever taken across two origins.
-  void BeginOriginChange();
-  /// The change is done: velocities are estimated again from snapshots after the next one
-  /// (a snapshot whose reads straddled the change may arrive after its reply, firmware.md).
-  void EndOriginChange();
   void UpdateFromTelemetry();
   void UpdateStatusword();
   bool TelemetryFresh() const;
@@ -232,13 +228,10 @@ class Drive {
   bool chip_initialized_ = false;
   bool init_in_flight_ = false;
   TimePoint init_retry_at_{};
-  std::optional<uint32_t> loaded_acceleration_word_;
-  // The A and V words the chip holds from the last position set-point it accepted; nullopt
-  // once anything else loaded a trajectory, a start failed, the link was lost or the chip was
-  // (re)initialised. A set-point loads only what differs (LTRJ: a parameter not loaded keeps
-  // its value), which takes 4 data words (≈ 0.2 ms at 1 Mbaud) off the usual set-point.
-  std::optional<uint32_t> setpoint_acceleration_word_;
-  std::optional<uint32_t> setpoint_velocity_word_;
+  // What the trajectory registers hold; the set-point memory is dropped once anything else
+  // loaded a trajectory, a start failed, the link was lost or the chip was (re)initialised
+  // (a set-point loads only what differs: 4 data words, ≈ 0.2 ms at 1 Mbaud, off the usual one).
+  ChipTrajectory chip_;
   uint32_t flags_epoch_sequence_ = 0;  // ignore latched status flags up to this snapshot
   bool clearing_flags_ = false;
 
@@ -249,29 +242,15 @@ class Drive {
   bool link_up_ = true;  // from kLinkLost / kLinkRestored
   Shutdown shutdown_ = Shutdown::kNone;
 
-  // Modes.
+  // Modes: one instance of each registered mode (drive.cpp kModes), kept for the drive's life
+  // (completions in flight refer to them); mode_ is the 0x6060 value, active_mode_ its mode.
+  std::vector<std::pair<int8_t, std::unique_ptr<DriveMode>>> modes_;
   int8_t mode_ = 0;
+  DriveMode* active_mode_ = nullptr;
   std::optional<StopJob> stop_;
   bool halted_ = false;
-  bool set_point_ack_ = false;
-  bool set_point_in_flight_ = false;
-  std::optional<SetPoint> active_;    // acknowledged set-point being tracked for bit 10
-  std::optional<SetPoint> buffered_;  // bit 5 = 0 while moving: the one-slot buffer
-  uint32_t active_after_sequence_ = 0;
-  std::optional<TimePoint> in_window_since_;
-  bool target_reached_ = false;
-  int32_t last_target_user_ = 0;  // reference for relative moves
-  bool velocity_running_ = false;
-  bool velocity_in_window_ = false;
-  std::optional<TimePoint> velocity_window_since_;
-  enum class Homing : uint8_t { kIdle, kInProgress, kAttained, kError } homing_ = Homing::kIdle;
-  bool referenced_ = false;
-  bool index_searching_ = false;
-  uint32_t index_search_after_sequence_ = 0;
-  int32_t home_offset_applied_ = 0;  // 0x6064 = chip counts + this
+  PositionFrame frame_;
 
-  std::optional<double> running_velocity_rpm_;  // PVM target the chip runs now
-  bool velocity_dirty_ = false;
   bool filter_dirty_ = false;
   bool threshold_dirty_ = false;
   std::optional<TimePoint> init_done_at_;

@@ -1418,8 +1418,8 @@ TEST(DriveMasters, Ros2CanopenInit_EnableInModeZeroHomeAndBackToModeZero) {
   // switchMode(No_Mode): 0x6060 = 0, not waited for; halt set again.
   EXPECT_EQ(tick("201#0F0100") & 0x6F, 0x27);
   EXPECT_EQ(rig.Read(0x6061, 0), 0u);
-  EXPECT_EQ(rig.Statusword() & 0x8000, 0x8000);    // referenced
-  EXPECT_NEAR(rig.Position(), start, 2);  // it never moved (method 37: here is home)
+  EXPECT_EQ(rig.Statusword() & 0x8000, 0x8000);  // referenced
+  EXPECT_NEAR(rig.Position(), start, 2);         // it never moved (method 37: here is home)
   const auto [rpm, inc_s] = LargestVelocities(rig, milliseconds(50));
   EXPECT_LE(rpm, kAtRestRpm);
   EXPECT_LE(inc_s, kAtRestIncPerS);
