@@ -556,24 +556,35 @@ TEST_F(PtyModeTest, Sigrtmin_LatchesCommandErrorOnChip0UntilRsti) {
   (void)ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout);  // open -> boot
   ASSERT_TRUE(WriteAll(*port, kHelloSeq1));  // a session, so sequences 2.. are new requests
   ASSERT_EQ(ReadFrames(*port, link::MessageType::kHelloReply, 1, kReplyTimeout).size(), 1u);
-  // The power-up reset (1 ms) is long over: 84h or C4h, no command error.
-  const std::optional<uint8_t> before = ReadChipStatus(*port, 2);
-  ASSERT_TRUE(before.has_value());
+  // Opening the port reset the board, and the firmware's boot released chip 0's RST: the chip
+  // reads 00h for its 1 ms reset (Lm629Chip::Params::reset_ns), longer than the two hellos'
+  // 0.6 ms on the wire, so a first status read may still see it (9 % of 200 runs did, on a busy
+  // 2-core machine). Poll until the reset is over: then 84h or C4h, no command error.
+  uint8_t sequence = 2;
+  std::optional<uint8_t> before;
+  for (; sequence < 100; ++sequence) {
+    before = ReadChipStatus(*port, sequence);
+    ASSERT_TRUE(before.has_value());
+    if (*before != 0) {
+      break;
+    }
+  }
+  ASSERT_NE(*before, 0) << "chip 0 still in reset after " << int{sequence} << " reads";
   EXPECT_EQ(*before & lm629::kStatusCommandError, 0) << int{*before};
 
   sim_->Signal(SIGRTMIN);
   ASSERT_TRUE(WaitForLine("lm629-sim: command error injected on chip 0").has_value());
-  const std::optional<uint8_t> after = ReadChipStatus(*port, 3);
+  const std::optional<uint8_t> after = ReadChipStatus(*port, ++sequence);
   ASSERT_TRUE(after.has_value());
   EXPECT_EQ(*after, *before | lm629::kStatusCommandError) << "only bit 1 changes";
   // Latched: still set on the next read, and RSTI with bit 1 = 0 clears it (datasheet p16).
-  EXPECT_EQ(ReadChipStatus(*port, 4), after);
+  EXPECT_EQ(ReadChipStatus(*port, ++sequence), after);
   uint8_t buffer[16];
   link::OpWriter rsti(buffer, sizeof buffer);
   rsti.WriteCommand(static_cast<uint8_t>(lm629::Lm629Command::kResetInterrupts));
   rsti.WriteWord(static_cast<uint16_t>(0xFFFF & ~lm629::kStatusCommandError));
   rsti.ReadStatus();
-  const auto cleared = Transact(*port, 5, rsti);
+  const auto cleared = Transact(*port, ++sequence, rsti);
   ASSERT_TRUE(cleared.has_value());
   ASSERT_EQ(cleared->size(), 1u);
   EXPECT_EQ((*cleared)[0] & lm629::kStatusCommandError, 0) << int{(*cleared)[0]};
