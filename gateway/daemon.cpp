@@ -93,6 +93,12 @@ Result<std::unique_ptr<Daemon::Axis>, Daemon::StartError> Daemon::CreateAxis(uin
       case HeartbeatEventKind::kResumed:
         Log(LogLevel::kInfo, "node {}: heartbeat of node {} is back", self, other);
         break;
+      case HeartbeatEventKind::kBootUp:
+        Log(LogLevel::kInfo,
+            "node {}: node {} sent its boot-up: monitoring waits for its first heartbeat",
+            self,
+            other);
+        break;
     }
     if (a->drive)
       a->drive->OnHeartbeat(ev);
