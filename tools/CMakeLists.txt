@@ -35,3 +35,9 @@ find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 add_executable(sched-probe sched_probe.cpp)
 target_link_libraries(sched-probe PRIVATE CLI11::CLI11 Threads::Threads)
+
+# Boot benchmark (docs/benchmarks.md "Boot"): the lely-style boot conversation for node 7,
+# in-process on the host (`boot-bench host`) and against tvs-gatewayd on vcan (`boot-bench vcan`).
+add_executable(boot-bench boot_bench.cpp)
+target_link_libraries(boot-bench PRIVATE gw_daemon gw_test_support)
+add_dependencies(boot-bench can-echo tvs-gatewayd)
