@@ -32,6 +32,7 @@
 //     the node's first heartbeat after the last SDO answer (set by 0x1017, the master's
 //     configuration, not by the node's speed).
 #include <signal.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -73,6 +74,12 @@ CanFrame Frame(const std::string& text) {
 }
 
 double Us(Clock::duration d) { return std::chrono::duration<double, std::micro>(d).count(); }
+
+double ThreadCpuUs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) / 1e3;
+}
 
 // One request of the master and what the node must answer. `reply` empty: a download,
 // answered 60 + the request's index and sub-index.
@@ -287,7 +294,7 @@ int Host(int runs) {
   gw.IdleFor(milliseconds(50));  // the simulated chip's power-up reads
   const uint32_t bootup_id = 0x700 + kNode, sdo_id = 0x580 + kNode;
   std::vector<double> reset_node_a, reset_node_d, reset_comm_all_a, reset_comm_all_d, reset_comm_a,
-      reset_comm_d, start_a, start_d, conv_a, conv_d, sdo_a, sdo_d;
+      reset_comm_d, start_a, start_d, conv_a, conv_d, conv_cpu, sdo_a, sdo_d;
   for (int run = 0; run < runs + 5; ++run) {
     const bool keep = run >= 5;  // warm-up
     auto t = gw.Handle(Frame("000#8107"), bootup_id, "00");
@@ -303,6 +310,7 @@ int Host(int runs) {
     }
     gw.IdleFor(milliseconds(2));
     // lely: reset communication to all, then the boot conversation.
+    const double cpu0 = ThreadCpuUs();
     t = gw.Handle(Frame("000#8200"), bootup_id, "00");
     double sum_a = t.answer_us, sum_d = t.done_us;
     if (keep) {
@@ -327,6 +335,7 @@ int Host(int runs) {
       start_d.push_back(t.done_us);
       conv_a.push_back(sum_a);
       conv_d.push_back(sum_d);
+      conv_cpu.push_back(ThreadCpuUs() - cpu0);
     }
     gw.IdleFor(milliseconds(2));
   }
@@ -341,6 +350,13 @@ int Host(int runs) {
   char what[96];
   std::snprintf(what, sizeof what, "whole boot: reset all + %d SDOs + start (sum)", kSdoCount);
   PrintRow(what, conv_a, conv_d);
+  const Summary cpu = Summarise(conv_cpu);
+  std::printf(
+      "whole boot, this thread's CPU time (what preemption by other processes does not "
+      "inflate): p50 %.1f us, p90 %.1f us, max %.1f us\n",
+      cpu.p50,
+      cpu.p90,
+      cpu.max);
   std::vector<double> sorted = conv_d;
   std::sort(sorted.begin(), sorted.end());
   const double p99 = sorted[std::min(sorted.size() - 1, sorted.size() * 99 / 100)];
