@@ -32,7 +32,9 @@ class GatewaydTest : public ::testing::Test {
         std::string(GW_BIN_DIR) + "/tvs-gatewayd", "--can", kIface, "--node-id", "5"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     gw_ = std::make_unique<Subprocess>(argv, /*merge_stderr=*/true);
-    ASSERT_EQ(dump_.NextStartingWith("705#", 10s), "705#00") << "no boot-up message";
+    // Exactly the boot-up: a heartbeat the previous daemon of this test sent before it was
+    // stopped (0x1017 may have been stored) can still be queued in candump's output.
+    ASSERT_TRUE(dump_.WaitFor("705#00", 10s)) << "no boot-up message";
   }
   void TearDown() override {
     if (gw_) {
