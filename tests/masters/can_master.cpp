@@ -1,5 +1,7 @@
 #include "tests/masters/can_master.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <utility>
@@ -24,6 +26,12 @@ std::string Id(uint32_t id) {
 }
 
 }  // namespace
+
+std::string Hex16(uint32_t value) {
+  char b[12];
+  std::snprintf(b, sizeof b, "%04X", static_cast<unsigned>(value));
+  return b;
+}
 
 std::string SdoUpload(uint16_t index, uint8_t sub) {
   return "40" + LeHex(index, 2) + LeHex(sub, 1) + "00000000";
@@ -156,7 +164,11 @@ void CanMaster::Dispatch(const CanFrame& frame) {
 }
 
 bool CanMaster::RunUntil(const std::function<bool()>& cond, std::chrono::milliseconds timeout) {
-  if (!bus_ || in_loop_)
+  if (in_loop_) {
+    ADD_FAILURE() << "CanMaster loop re-entered (an SDO inside a RunUntil condition?)";
+    return false;
+  }
+  if (!bus_)
     return false;
   in_loop_ = true;
   const auto end = Clock::now() + timeout;
@@ -184,6 +196,15 @@ bool CanMaster::RunUntil(const std::function<bool()>& cond, std::chrono::millise
   }
   in_loop_ = false;
   return held;
+}
+
+bool CanMaster::PollUntil(const std::function<bool()>& poll, std::chrono::milliseconds timeout) {
+  const auto end = Clock::now() + timeout;
+  do {
+    if (poll())
+      return true;
+  } while (Clock::now() < end);
+  return false;
 }
 
 void CanMaster::RunFor(std::chrono::milliseconds d) {

@@ -48,6 +48,8 @@ inline std::string Name(PowerState s) { return std::string(tvsctl::StateName(s))
 /// Little-endian value of `bytes` data bytes of `f` from `pos`.
 uint32_t Le(const CanFrame& f, int pos, int bytes);
 using testsupport::LeHex;
+/// "6041": a 16-bit value as 4 upper-case hex digits, for messages.
+std::string Hex16(uint32_t value);
 /// SDO request data (8 bytes of hex, no id): expedited upload of index:sub.
 std::string SdoUpload(uint16_t index, uint8_t sub);
 /// SDO request data: expedited download of `bytes` (1, 2, 4) to index:sub.
@@ -103,6 +105,10 @@ class CanMaster {
   /// Runs the loop until `cond()` holds (checked after every frame and every periodic task)
   /// or `timeout` passes; returns whether it held.
   bool RunUntil(const std::function<bool()>& cond, std::chrono::milliseconds timeout);
+  /// A polling master's loop: calls `poll()` (which runs the bus itself, e.g. an SDO read)
+  /// until it returns true or `timeout` passes. Never call Sdo() inside RunUntil's condition:
+  /// the loop does not nest (a nested call fails the test).
+  bool PollUntil(const std::function<bool()>& poll, std::chrono::milliseconds timeout);
   /// Runs the loop for `d` (the master keeps producing; nothing is awaited).
   void RunFor(std::chrono::milliseconds d);
   /// Runs until a frame received from now on satisfies `pred`; nullopt after `timeout`.

@@ -27,14 +27,14 @@ class EposCmd {
   void Write(uint16_t index, uint8_t sub, uint32_t value, int bytes) {
     const std::string got = m_.Sdo(SdoDownload(index, sub, value, bytes), kSdoTimeout);
     if (got != SdoDownloadOk(kNode, index, sub))
-      Fail("write 0x" + LeHex(index, 2) + ":" + std::to_string(sub) + " answered '" + got + "'");
+      Fail("write 0x" + Hex16(index) + ":" + std::to_string(sub) + " answered '" + got + "'");
   }
   std::optional<uint32_t> Read(uint16_t index, uint8_t sub, int bytes) {
     const std::string got = m_.Sdo(SdoUpload(index, sub), kSdoTimeout);
     auto f = protocol::ParseCanFrame(got);
     const uint8_t cmd = bytes == 1 ? 0x4F : bytes == 2 ? 0x4B : 0x43;
     if (!f.has_value() || f.value().data[0] != cmd) {
-      Fail("read 0x" + LeHex(index, 2) + ":" + std::to_string(sub) + " answered '" + got + "'");
+      Fail("read 0x" + Hex16(index) + ":" + std::to_string(sub) + " answered '" + got + "'");
       return std::nullopt;
     }
     return Le(f.value(), 4, bytes);
@@ -151,15 +151,21 @@ class EposLibrary : public MasterFixture {
 };
 
 TEST_F(EposLibrary, EnableState_FaultAndClearFault_EnableAgain) {
+  // The software limit is configuration: written before enabling (refused in Operation
+  // Enabled with 0x08000022, as for the PDO layout).
+  epos_->Write(0x607D, 2, 2000, 4);
   epos_->SetEnableState();
   EXPECT_TRUE(epos_->GetEnableState());
   EXPECT_FALSE(epos_->GetFaultState());
   // A fault: a target beyond the software limit.
-  epos_->Write(0x607D, 2, 2000, 4);
   epos_->ActivateMode(1);
   epos_->MoveToPosition(5000, true, true);
   ASSERT_TRUE(bus_->WaitFrame("087#1286210000000000", 5s));
-  ASSERT_TRUE(bus_->RunUntil([&] { return epos_->GetFaultState(); }, 5s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return epos_->GetFaultState(); }, 5s));
+  // Bit 3 is set in Fault Reaction Active too; the reset edge counts only in Fault (CiA 402
+  // transition 15), so a script waits for Fault proper (0x6041 & 0x4F == 0x08).
+  ASSERT_TRUE(bus_->PollUntil(
+      [&] { return DecodePowerState(epos_->Statusword()) == PowerState::kFault; }, 5s));
   epos_->ClearFault();
   EXPECT_EQ(DecodePowerState(epos_->Statusword()), PowerState::kSwitchOnDisabled);
   EXPECT_EQ(epos_->Read(0x603F, 0, 2), 0u);
@@ -184,7 +190,7 @@ TEST_F(EposLibrary, ProfilePosition_AbsoluteRelativeHalt_WaitForTargetReached) {
   EXPECT_LE(std::abs(epos_->PositionIs()), 4);
   // A long move, halted on the way: it stops short, bit 10 once standing still.
   epos_->MoveToPosition(400000, /*absolute=*/true, /*immediately=*/true);
-  ASSERT_TRUE(bus_->RunUntil([&] { return epos_->PositionIs() > 2000; }, 10s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return epos_->PositionIs() > 2000; }, 10s));
   epos_->Halt();
   ASSERT_TRUE(epos_->WaitForTargetReached(10s));
   const int32_t stopped = epos_->PositionIs();
@@ -198,15 +204,15 @@ TEST_F(EposLibrary, ProfileVelocity_MoveWithVelocityThenHalt) {
   epos_->SetVelocityProfile(5000, 5000);
   epos_->SetEnableState();
   epos_->MoveWithVelocity(500);
-  ASSERT_TRUE(bus_->RunUntil([&] { return std::abs(epos_->VelocityIs() - 500) <= 20; }, 10s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs() - 500) <= 20; }, 10s));
   EXPECT_TRUE(epos_->WaitForTargetReached(2s)) << "bit 10 in the velocity window";
   epos_->Halt();
-  ASSERT_TRUE(bus_->RunUntil([&] { return std::abs(epos_->VelocityIs()) <= 20; }, 10s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs()) <= 20; }, 10s));
   EXPECT_TRUE(epos_->WaitForTargetReached(2s)) << "bit 10 once halted";
   epos_->MoveWithVelocity(-300);
-  ASSERT_TRUE(bus_->RunUntil([&] { return std::abs(epos_->VelocityIs() + 300) <= 20; }, 10s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs() + 300) <= 20; }, 10s));
   epos_->Halt();
-  ASSERT_TRUE(bus_->RunUntil([&] { return std::abs(epos_->VelocityIs()) <= 20; }, 10s));
+  ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs()) <= 20; }, 10s));
 }
 
 TEST_F(EposLibrary, Homing_FindHomeMethod37_AttainedAtHomeOffset) {

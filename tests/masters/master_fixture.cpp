@@ -3,6 +3,7 @@
 #include <signal.h>
 
 #include <cstdio>
+#include <cstdlib>
 
 #include "tests/support/vcan.h"
 
@@ -53,11 +54,18 @@ void MasterFixture::TearDown() {
   if (HasFailure()) {
     std::fprintf(stderr, "tvs-gatewayd said:\n%s", DaemonLog().c_str());
     if (bus_) {
+      // TVS_MASTERS_FRAMES=N prints the last N frames instead of 120 (0 = all).
+      size_t keep = 120;
+      if (const char* env = std::getenv("TVS_MASTERS_FRAMES"))
+        keep = std::strtoul(env, nullptr, 10);
       const size_t n = bus_->log().size();
+      if (keep == 0 || keep > n)
+        keep = n;
       std::fprintf(stderr,
-                   "last frames on the bus (> = the master's; kernel drops %u):\n%s",
+                   "last %zu frames on the bus (> = the master's; kernel drops %u):\n%s",
+                   keep,
                    bus_->kernel_dropped(),
-                   bus_->Describe(n > 120 ? n - 120 : 0, 120).c_str());
+                   bus_->Describe(n - keep, keep).c_str());
     }
   }
 }

@@ -50,7 +50,7 @@ class BaseNode402 {
     auto f = protocol::ParseCanFrame(got);
     const uint8_t cmd = bytes == 1 ? 0x4F : bytes == 2 ? 0x4B : 0x43;
     if (got.empty() || !f.has_value() || f.value().data[0] != cmd) {
-      Fail("SDO upload 0x" + Hex(index) + ":" + std::to_string(sub) + " answered '" + got + "'");
+      Fail("SDO upload 0x" + Hex16(index) + ":" + std::to_string(sub) + " answered '" + got + "'");
       return std::nullopt;
     }
     return Le(f.value(), 4, bytes);
@@ -59,7 +59,8 @@ class BaseNode402 {
   bool SdoWrite(uint16_t index, uint8_t sub, uint32_t value, int bytes) {
     const std::string got = m_.Sdo(SdoDownload(index, sub, value, bytes), kSdoTimeout);
     if (got != SdoDownloadOk(kNode, index, sub)) {
-      Fail("SDO download 0x" + Hex(index) + ":" + std::to_string(sub) + " answered '" + got + "'");
+      Fail("SDO download 0x" + Hex16(index) + ":" + std::to_string(sub) + " answered '" + got +
+           "'");
       return false;
     }
     return true;
@@ -183,12 +184,6 @@ class BaseNode402 {
     }
   }
 
-  static std::string Hex(uint32_t v) {
-    char b[12];
-    std::snprintf(b, sizeof b, "%04X", static_cast<unsigned>(v));
-    return b;
-  }
-
  private:
   void Fail(const std::string& what) {
     if (failures_.size() < 4000)
@@ -220,7 +215,7 @@ class BaseNode402 {
     const std::string got = m_.Sdo(SdoUpload(static_cast<uint16_t>(index), sub), kSdoTimeout);
     const std::string want = SdoUploadOk(kNode, static_cast<uint16_t>(index), sub, value, bytes);
     if (got != want)
-      Fail("0x" + Hex(static_cast<uint32_t>(index)) + ":" + std::to_string(sub) + " answered '" +
+      Fail("0x" + Hex16(static_cast<uint32_t>(index)) + ":" + std::to_string(sub) + " answered '" +
            got + "', expected " + want);
   }
 
@@ -332,7 +327,7 @@ TEST_F(PythonCanopen, Homing_TwentyTimesInARow_SucceedsEveryTimeNeverInterrupted
     std::string status;
     const bool ok = node_->Homing(&status);
     EXPECT_TRUE(ok) << "run " << run << ": homing() returned False, status " << status
-                    << ", statusword 0x" << BaseNode402::Hex(node_->statusword()) << "\n"
+                    << ", statusword 0x" << Hex16(node_->statusword()) << "\n"
                     << node_->failures() << bus_->Describe(from);
     // No statusword after the start edge (TPDO or SDO answer) reads INTERRUPTED before
     // attained.
