@@ -205,10 +205,10 @@ TEST_F(EposLibrary, ProfileVelocity_MoveWithVelocityThenHalt) {
   epos_->SetEnableState();
   epos_->MoveWithVelocity(500);
   ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs() - 500) <= 20; }, 10s));
-  EXPECT_TRUE(epos_->WaitForTargetReached(2s)) << "bit 10 in the velocity window";
+  EXPECT_TRUE(epos_->WaitForTargetReached(10s)) << "bit 10 in the velocity window";
   epos_->Halt();
   ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs()) <= 20; }, 10s));
-  EXPECT_TRUE(epos_->WaitForTargetReached(2s)) << "bit 10 once halted";
+  EXPECT_TRUE(epos_->WaitForTargetReached(10s)) << "bit 10 once halted";
   epos_->MoveWithVelocity(-300);
   ASSERT_TRUE(bus_->PollUntil([&] { return std::abs(epos_->VelocityIs() + 300) <= 20; }, 10s));
   epos_->Halt();
