@@ -112,6 +112,9 @@ Result<ObjectDictionary, OdBuildProblem> ObjectDictionary::Build(
   }
   GW_CHECK(IsSortedByIndexAndSub(od.entries_));
 
+  od.keys_.reserve(od.entries_.size());
+  for (const OdEntry& e : od.entries_)
+    od.keys_.push_back(static_cast<uint32_t>(e.index) << 8 | e.sub);
   od.slots_.resize(od.entries_.size());
   size_t offset = 0;
   for (size_t i = 0; i < od.entries_.size(); ++i) {
@@ -125,11 +128,11 @@ Result<ObjectDictionary, OdBuildProblem> ObjectDictionary::Build(
 }
 
 size_t ObjectDictionary::PositionOf(uint16_t index, uint8_t sub) const {
-  const OdEntry key{.index = index, .sub = sub};
-  auto it = std::lower_bound(entries_.begin(), entries_.end(), key, OdKeyLess);
-  if (it == entries_.end() || it->index != index || it->sub != sub)
+  const uint32_t key = static_cast<uint32_t>(index) << 8 | sub;
+  auto it = std::lower_bound(keys_.begin(), keys_.end(), key);
+  if (it == keys_.end() || *it != key)
     return entries_.size();
-  return static_cast<size_t>(it - entries_.begin());
+  return static_cast<size_t>(it - keys_.begin());
 }
 
 size_t ObjectDictionary::CheckedPosition(uint16_t index, uint8_t sub) const {
@@ -144,9 +147,9 @@ const OdEntry* ObjectDictionary::Find(uint16_t index, uint8_t sub) const {
 }
 
 bool ObjectDictionary::HasIndex(uint16_t index) const {
-  const OdEntry key{.index = index, .sub = 0};
-  auto it = std::lower_bound(entries_.begin(), entries_.end(), key, OdKeyLess);
-  return it != entries_.end() && it->index == index;
+  const uint32_t key = static_cast<uint32_t>(index) << 8;
+  auto it = std::lower_bound(keys_.begin(), keys_.end(), key);
+  return it != keys_.end() && (*it >> 8) == index;
 }
 
 Result<const OdEntry*, SdoAbort> ObjectDictionary::Lookup(uint16_t index, uint8_t sub) const {
@@ -156,15 +159,41 @@ Result<const OdEntry*, SdoAbort> ObjectDictionary::Lookup(uint16_t index, uint8_
 }
 
 Result<OdBytes, SdoAbort> ObjectDictionary::Read(uint16_t index, uint8_t sub) const {
+  OdBytes value;
+  GW_TRY(ReadInto(index, sub, value));
+  return value;
+}
+
+Result<void, SdoAbort> ObjectDictionary::ReadInto(uint16_t index,
+                                                  uint8_t sub,
+                                                  OdBytes& value) const {
   GW_TRY_ASSIGN(const OdEntry* e, Lookup(index, sub));
   if (!IsReadable(e->access))
     return Unexpected(SdoAbort::kWriteOnly);
   const Slot& slot = slots_[static_cast<size_t>(e - entries_.data())];
   const auto begin = store_.begin() + static_cast<std::ptrdiff_t>(slot.offset);
-  OdBytes value(begin, begin + static_cast<std::ptrdiff_t>(slot.length));
+  value.assign(begin, begin + static_cast<std::ptrdiff_t>(slot.length));
   if (slot.read_hook)
     GW_TRY(slot.read_hook(*e, value));
-  return value;
+  return {};
+}
+
+Result<size_t, SdoAbort> ObjectDictionary::ReadTo(const OdEntry& entry,
+                                                  std::span<uint8_t> out) const {
+  const size_t pos = static_cast<size_t>(&entry - entries_.data());
+  GW_CHECK(pos < entries_.size());
+  if (!IsReadable(entry.access))
+    return Unexpected(SdoAbort::kWriteOnly);
+  const Slot& slot = slots_[pos];
+  const auto begin = store_.begin() + static_cast<std::ptrdiff_t>(slot.offset);
+  if (!slot.read_hook) {
+    std::copy_n(begin, std::min(slot.length, out.size()), out.begin());
+    return slot.length;
+  }
+  hook_scratch_.assign(begin, begin + static_cast<std::ptrdiff_t>(slot.length));
+  GW_TRY(slot.read_hook(entry, hook_scratch_));
+  std::copy_n(hook_scratch_.begin(), std::min(hook_scratch_.size(), out.size()), out.begin());
+  return hook_scratch_.size();
 }
 
 Result<void, SdoAbort> ObjectDictionary::Write(uint16_t index,
@@ -192,6 +221,7 @@ Result<void, SdoAbort> ObjectDictionary::Write(uint16_t index,
     if (e->low_limit && v < *e->low_limit)
       return Unexpected(SdoAbort::kValueTooLow);
   }
+  ++write_count_;  // past the dictionary's checks: the hook sees it even if it refuses
   if (slot.write_hook)
     GW_TRY(slot.write_hook(*e, data));
   std::copy(data.begin(), data.end(), store_.begin() + static_cast<std::ptrdiff_t>(slot.offset));

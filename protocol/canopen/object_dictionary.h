@@ -81,6 +81,13 @@ class ObjectDictionary {
   /// length), or kNoObject / kNoSubIndex (see Lookup), kWriteOnly (access wo), or whatever the
   /// read hook returns.
   Result<OdBytes, SdoAbort> Read(uint16_t index, uint8_t sub) const;
+  /// Read() into `value`, whose capacity is reused (the SDO server's transfer buffer: no
+  /// allocation per upload). On error `value` holds nothing useful.
+  Result<void, SdoAbort> ReadInto(uint16_t index, uint8_t sub, OdBytes& value) const;
+  /// Read() of `entry` (a row of this dictionary, e.g. from Find()) into `out`: copies the
+  /// first min(length, out.size()) bytes and returns the value's length. No lookup and, for a
+  /// row without a read hook, no copy beyond `out` (TPDO packing).
+  Result<size_t, SdoAbort> ReadTo(const OdEntry& entry, std::span<uint8_t> out) const;
 
   /// Writes a value as a CANopen client does (SDO download, RPDO). Checks, in this order:
   /// - kNoObject / kNoSubIndex: see Lookup;
@@ -92,6 +99,11 @@ class ObjectDictionary {
   /// - then the write hook, whose error is returned unchanged.
   /// On success the value is stored (a string/domain takes the new length).
   Result<void, SdoAbort> Write(uint16_t index, uint8_t sub, std::span<const uint8_t> data);
+
+  /// How many Write() calls got past the dictionary's own checks (to the write hook, which
+  /// may still refuse) since Build(): the gateway runs the drive after a frame only if this
+  /// moved. Local Set/SetBytes do not count.
+  uint64_t write_count() const { return write_count_; }
 
   /// Attaches hooks (replacing earlier ones). (index, sub) must exist (GW_CHECK).
   void SetReadHook(uint16_t index, uint8_t sub, OdReadHook hook);
@@ -164,8 +176,12 @@ class ObjectDictionary {
   void SetDefault(size_t pos, uint8_t node_id);
 
   std::vector<OdEntry> entries_;
-  std::vector<Slot> slots_;  // parallel to entries_
+  std::vector<uint32_t> keys_;  // index << 8 | sub, parallel to entries_: the binary search
+                                // walks 4-byte keys, not whole rows
+  std::vector<Slot> slots_;     // parallel to entries_
   std::vector<uint8_t> store_;
+  mutable OdBytes hook_scratch_;  // ReadTo's value for a read hook (capacity reused)
+  uint64_t write_count_ = 0;
 };
 
 }  // namespace tvs::protocol::canopen

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <string>
 
 #include "protocol/result_matchers.h"
@@ -345,6 +346,74 @@ TEST(ObjectDictionary, ReadHook_StaleCache_Hardware) {
     return Unexpected(SdoAbort::kHardware);
   });
   EXPECT_THAT(od.Read(0x607A, 0), IsError(SdoAbort::kHardware));
+}
+
+TEST(ObjectDictionary, ReadInto_SameAsRead_ReusesTheBuffer) {
+  ObjectDictionary od = MakeOd();
+  OdBytes buffer;
+  buffer.reserve(64);
+  const uint8_t* storage = buffer.data();
+  ASSERT_THAT(od.ReadInto(0x2103, 0, buffer), IsOk());
+  EXPECT_THAT(buffer, ElementsAre('a', 'b', 'c'));
+  ASSERT_THAT(od.ReadInto(0x1000, 0, buffer), IsOk());
+  EXPECT_THAT(buffer, ElementsAre(0x92, 0x01, 0x02, 0x00));
+  EXPECT_EQ(buffer.data(), storage);  // no new allocation
+  EXPECT_THAT(od.ReadInto(0x2100, 0, buffer), IsError(SdoAbort::kWriteOnly));
+  EXPECT_THAT(od.ReadInto(0x1200, 3, buffer), IsError(SdoAbort::kNoSubIndex));
+}
+
+TEST(ObjectDictionary, ReadTo_CopiesIntoTheSpan_RunsTheReadHook) {
+  ObjectDictionary od = MakeOd();
+  std::array<uint8_t, 8> out{};
+  EXPECT_THAT(od.ReadTo(*od.Find(0x1000, 0), out), IsOkAndHolds(4u));
+  EXPECT_THAT(out, ElementsAre(0x92, 0x01, 0x02, 0x00, 0, 0, 0, 0));
+  // A shorter span takes the first bytes; the value's length is still returned.
+  std::array<uint8_t, 2> two{};
+  EXPECT_THAT(od.ReadTo(*od.Find(0x1000, 0), two), IsOkAndHolds(4u));
+  EXPECT_THAT(two, ElementsAre(0x92, 0x01));
+  od.SetReadHook(0x1001, 0, [](const OdEntry&, OdBytes& v) -> Result<void, SdoAbort> {
+    v = {0x81};
+    return {};
+  });
+  out.fill(0);
+  EXPECT_THAT(od.ReadTo(*od.Find(0x1001, 0), out), IsOkAndHolds(1u));
+  EXPECT_EQ(out[0], 0x81);
+  od.SetReadHook(0x607A, 0, [](const OdEntry&, OdBytes&) -> Result<void, SdoAbort> {
+    return Unexpected(SdoAbort::kHardware);
+  });
+  EXPECT_THAT(od.ReadTo(*od.Find(0x607A, 0), out), IsError(SdoAbort::kHardware));
+  EXPECT_THAT(od.ReadTo(*od.Find(0x2100, 0), out), IsError(SdoAbort::kWriteOnly));
+}
+
+TEST(ObjectDictionary, WriteCount_CountsClientWritesThatReachTheHook_NotLocalSets) {
+  ObjectDictionary od = MakeOd();
+  EXPECT_EQ(od.write_count(), 0u);
+  EXPECT_THAT(od.Write(0x607A, 0, Bytes({0x64, 0, 0, 0})), IsOk());
+  EXPECT_EQ(od.write_count(), 1u);
+  // Refused by the dictionary's own checks: not counted.
+  EXPECT_THAT(od.Write(0x607A, 0, Bytes({0xE9, 0x03, 0, 0})), IsError(SdoAbort::kValueTooHigh));
+  EXPECT_THAT(od.Write(0x1000, 0, Bytes({0, 0, 0, 0})), IsError(SdoAbort::kReadOnly));
+  EXPECT_EQ(od.write_count(), 1u);
+  // Refused by the hook: the application saw it, so it counts.
+  od.SetWriteHook(0x607A, 0, [](const OdEntry&, std::span<const uint8_t>) {
+    return Result<void, SdoAbort>(Unexpected(SdoAbort::kDeviceState));
+  });
+  EXPECT_THAT(od.Write(0x607A, 0, Bytes({0x01, 0, 0, 0})), IsError(SdoAbort::kDeviceState));
+  EXPECT_EQ(od.write_count(), 2u);
+  od.Set<uint16_t>(0x1017, 0, 100);
+  EXPECT_EQ(od.write_count(), 2u);
+}
+
+TEST(ObjectDictionary, Lookup_EveryRowByItsKey) {
+  ObjectDictionary od = MakeOd();
+  for (const OdEntry& e : od.entries()) {
+    EXPECT_EQ(od.Find(e.index, e.sub), &e) << e.index << ":" << int{e.sub};
+    EXPECT_TRUE(od.HasIndex(e.index));
+  }
+  EXPECT_FALSE(od.HasIndex(0x0000));
+  EXPECT_FALSE(od.HasIndex(0xFFFF));
+  EXPECT_EQ(od.Find(0x1200, 0xFF), nullptr);
+  EXPECT_THAT(od.Lookup(0x1201, 0), IsError(SdoAbort::kNoObject));
 }
 
 TEST(ObjectDictionary, LocalSet_BypassesAccessAndLimits) {
