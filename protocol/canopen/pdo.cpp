@@ -202,16 +202,32 @@ Result<uint8_t, SdoAbort> CheckMapping(const ObjectDictionary& od,
 Result<CanFrame, SdoAbort> PackPdo(const ObjectDictionary& od,
                                    const PdoMapping& mapping,
                                    uint32_t can_id) {
-  GW_TRY(CheckMapping(od, mapping, PdoDirection::kTransmit));
+  // CheckMapping's checks, in its order, with each row looked up once; then the reads
+  // straight into the frame (no value copies: this runs for every TPDO sent).
+  if (mapping.count > kMaxMappedObjects)
+    return Unexpected(SdoAbort::kValueTooHigh);
+  std::array<const OdEntry*, kMaxMappedObjects> rows{};
+  unsigned bits = 0;
+  for (uint8_t i = 0; i < mapping.count; ++i) {
+    const PdoMapEntry m = PdoMapEntry::Decode(mapping.entries[i]);
+    const OdEntry* e = m.is_dummy() ? nullptr : od.Find(m.index, m.sub);
+    if (m.bits == 0 || m.bits % 8 != 0 || e == nullptr || !e->pdo_mappable ||
+        IsVariableSize(e->type) || FixedSize(e->type) * 8 != m.bits ||
+        !IsDirectionAllowed(e->access, PdoDirection::kTransmit)) {
+      return Unexpected(SdoAbort::kNotMappable);
+    }
+    rows[i] = e;
+    bits += m.bits;
+  }
+  if (bits > kMaxPdoBits)
+    return Unexpected(SdoAbort::kPdoLength);
   CanFrame f;
   f.id = can_id & kMaxStandardId;
   uint8_t pos = 0;
   for (uint8_t i = 0; i < mapping.count; ++i) {
-    const PdoMapEntry m = PdoMapEntry::Decode(mapping.entries[i]);
-    GW_TRY_ASSIGN(const OdBytes value, od.Read(m.index, m.sub));
-    const size_t n = m.bits / 8;
+    const size_t n = PdoMapEntry::Decode(mapping.entries[i]).bits / 8;
     // A read hook may hand back fewer bytes than the type's size: the rest stays zero.
-    std::copy_n(value.begin(), std::min(n, value.size()), f.data.begin() + pos);
+    GW_TRY(od.ReadTo(*rows[i], std::span<uint8_t>(f.data).subspan(pos, n)));
     pos = static_cast<uint8_t>(pos + n);
   }
   f.len = pos;

@@ -252,12 +252,12 @@ void SdoServer::OnBlockDownloadEnd(const SdoBlockDownloadEndReq& m) {
 
 void SdoServer::OnUploadInitiate(const SdoUploadInitiateReq& m) {
   Reset();
-  auto value = od_.Read(m.index, m.sub);
-  if (!value.has_value())
-    return Abort(m.index, m.sub, value.error());
+  // Into buffer_, whose capacity stays: an upload allocates nothing.
+  auto read = od_.ReadInto(m.index, m.sub, buffer_);
+  if (!read.has_value())
+    return Abort(m.index, m.sub, read.error());
   index_ = m.index;
   sub_ = m.sub;
-  buffer_ = std::move(value).value();
   SendUploadInitiate();
 }
 
@@ -290,12 +290,11 @@ void SdoServer::OnBlockUploadInitiate(const SdoBlockUploadInitiateReq& m) {
   if (m.block_size < 1 || m.block_size > kSdoMaxBlockSize) {
     return Abort(m.index, m.sub, SdoAbort::kInvalidBlockSize);
   }
-  auto value = od_.Read(m.index, m.sub);
-  if (!value.has_value())
-    return Abort(m.index, m.sub, value.error());
+  auto read = od_.ReadInto(m.index, m.sub, buffer_);
+  if (!read.has_value())
+    return Abort(m.index, m.sub, read.error());
   index_ = m.index;
   sub_ = m.sub;
-  buffer_ = std::move(value).value();
   if (m.protocol_switch_threshold != 0 && buffer_.size() <= m.protocol_switch_threshold) {
     return SendUploadInitiate();
   }
