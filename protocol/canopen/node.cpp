@@ -503,11 +503,22 @@ void Node::Flush(TimePoint now) {
 }
 
 void Node::SendAll() {
-  // Swap first: the callback may re-enter (e.g. a loopback bus in tests).
-  std::vector<CanFrame> frames;
-  frames.swap(pending_);
-  for (const CanFrame& f : frames)
+  // Swap first: the callback may re-enter (e.g. a loopback bus in tests). The outermost call
+  // sends from sending_, whose capacity (and pending_'s) stays, so a frame allocates nothing;
+  // a re-entrant call sends its own frames at once from a local list, as before.
+  if (sending_active_) {
+    std::vector<CanFrame> frames;
+    frames.swap(pending_);
+    for (const CanFrame& f : frames)
+      callbacks_.send(f);
+    return;
+  }
+  sending_active_ = true;
+  sending_.swap(pending_);
+  for (const CanFrame& f : sending_)
     callbacks_.send(f);
+  sending_.clear();
+  sending_active_ = false;
 }
 
 TimePoint Node::NextDeadline() const {
@@ -525,25 +536,36 @@ TimePoint Node::NextDeadline() const {
   return next;
 }
 
-std::vector<uint32_t> Node::ReceiveCanIds() const {
-  std::vector<uint32_t> ids = {
-      kNmtCobId, sync_.cob_id() & kMaxStandardId, SdoRequestCobId(config_.node_id)};
+static_assert(3 + HeartbeatConsumer::kEntries + 2 * kPdoCount <= CanIdSet::kMax);
+
+CanIdSet Node::ReceiveCanIdSet() const {
+  CanIdSet set;
+  auto add = [&set](uint32_t id) { set.ids[set.count++] = id; };
+  add(kNmtCobId);
+  add(sync_.cob_id() & kMaxStandardId);
+  add(SdoRequestCobId(config_.node_id));
   for (uint8_t sub = 1; sub <= HeartbeatConsumer::kEntries; ++sub) {
     const uint32_t entry = hb_consumer_.entry(sub);
     const HeartbeatConsumerEntry e{static_cast<uint8_t>(entry >> 16), static_cast<uint16_t>(entry)};
     if (e.used())
-      ids.push_back(kErrorControlCobIdBase + e.node_id);
+      add(kErrorControlCobIdBase + e.node_id);
   }
   for (uint8_t n = 0; n < kPdoCount; ++n) {
     if (pdo_.rpdo_comm(n).valid())
-      ids.push_back(pdo_.rpdo_comm(n).can_id());
+      add(pdo_.rpdo_comm(n).can_id());
     const PdoCommParameter& t = pdo_.tpdo_comm(n);
     if (t.valid() && (t.cob_id & kPdoCobIdNoRtr) == 0)
-      ids.push_back(t.can_id());
+      add(t.can_id());
   }
-  std::sort(ids.begin(), ids.end());
-  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  return ids;
+  std::sort(set.ids.begin(), set.ids.begin() + set.count);
+  set.count = static_cast<uint8_t>(std::unique(set.ids.begin(), set.ids.begin() + set.count) -
+                                   set.ids.begin());
+  return set;
+}
+
+std::vector<uint32_t> Node::ReceiveCanIds() const {
+  const CanIdSet set = ReceiveCanIdSet();
+  return std::vector<uint32_t>(set.begin(), set.end());
 }
 
 void Node::NotifyChanged(uint16_t index, uint8_t sub, TimePoint now) {

@@ -57,6 +57,16 @@ struct NodeConfig {
   bool defer_sync_tpdos = false;
 };
 
+/// The standard CAN-IDs a node receives (Node::ReceiveCanIdSet), sorted, without duplicates:
+/// NMT, SYNC, SDO, two heartbeat consumers, four RPDOs and four TPDOs (RTR) at most.
+struct CanIdSet {
+  static constexpr size_t kMax = 16;
+  std::array<uint32_t, kMax> ids{};
+  uint8_t count = 0;
+  const uint32_t* begin() const { return ids.data(); }
+  const uint32_t* end() const { return ids.data() + count; }
+};
+
 struct NodeCallbacks {
   /// Every frame the node sends (required).
   std::function<void(const CanFrame&)> send;
@@ -127,6 +137,9 @@ class Node {
   /// valid TPDO that accepts RTR. For the gateway's SocketCAN filters; it changes after SDO
   /// writes to 0x1005/0x1016/0x14xx/0x18xx and after resets, so re-read it after OnFrame.
   std::vector<uint32_t> ReceiveCanIds() const;
+  /// The same set without a heap allocation (the gateway refreshes its filters after every
+  /// receive batch).
+  CanIdSet ReceiveCanIdSet() const;
 
   ObjectDictionary& od() { return od_; }
   const ObjectDictionary& od() const { return od_; }
@@ -168,6 +181,8 @@ class Node {
   std::optional<std::vector<StoredRecord>> stored_;
   TimePoint now_{};                              // time of the event being processed (for hooks)
   std::vector<CanFrame> pending_;                // frames produced while processing one event
+  std::vector<CanFrame> sending_;                // SendAll's list (capacity kept)
+  bool sending_active_ = false;                  // SendAll is running (a re-entrant call)
   std::array<bool, kPdoCount> rpdo_refusing_{};  // RPDO n is in a refusal episode (0x6320)
   struct DeferredSync {
     std::optional<uint8_t> counter;

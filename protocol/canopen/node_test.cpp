@@ -216,7 +216,7 @@ TEST_F(NodeTest, DeferredSyncTpdo_PackedAtFlushAfterTheBatch) {
   node_->FlushSyncTpdos(At(2));
   EXPECT_EQ(sent_, "");  // once per SYNC
   EXPECT_EQ(Rx("080#", 3), "");
-  EXPECT_EQ(Rx("080#", 3), "185#3702");  // SYNC 2 arrives: SYNC 1's TPDO goes first
+  EXPECT_EQ(Rx("080#", 3), "185#3702");      // SYNC 2 arrives: SYNC 1's TPDO goes first
   EXPECT_EQ(Rx("000#0200", 4), "185#3702");  // NMT stop: the due TPDO still goes first
   EXPECT_EQ(Rx("080#", 5), "");
   EXPECT_EQ(TickAt(6), "");  // stopped: nothing due
@@ -439,6 +439,52 @@ TEST_F(NodeTest, ReceiveCanIds_FollowConfiguration) {
   ASSERT_EQ(Rx("605#23161001F4000300", 1), "585#6016100100000000");
   EXPECT_EQ(node_->ReceiveCanIds(),
             (std::vector<uint32_t>{0x000, 0x080, 0x185, 0x205, 0x605, 0x703}));
+}
+
+TEST_F(NodeTest, ReceiveCanIdSet_EqualsReceiveCanIds) {
+  NodeConfig c;
+  c.rpdo = {PdoDefault{.valid = true, .mapping = {0x60400010}},
+            PdoDefault{.valid = true, .mapping = {0x60400010}}};
+  c.tpdo = {PdoDefault{.valid = true, .mapping = {0x60410010}},
+            PdoDefault{.valid = true, .mapping = {0x60410010}}};
+  Make(std::move(c));
+  (void)StartAt(0);
+  ASSERT_EQ(Rx("605#23161001F4000300", 1), "585#6016100100000000");
+  ASSERT_EQ(Rx("605#23161002F4000400", 1), "585#6016100200000000");
+  const CanIdSet set = node_->ReceiveCanIdSet();
+  EXPECT_EQ(std::vector<uint32_t>(set.begin(), set.end()), node_->ReceiveCanIds());
+  // NMT, SYNC, TPDO1/2 (RTR), RPDO1/2, SDO, the two consumers.
+  EXPECT_EQ(node_->ReceiveCanIds(),
+            (std::vector<uint32_t>{0x000, 0x080, 0x185, 0x205, 0x285, 0x305, 0x605, 0x703, 0x704}));
+}
+
+// A send callback that makes the node send again (a loopback bus) gets the nested frames at
+// once, between the outer ones, as before the outer list kept its capacity.
+TEST(NodeSend, ReentrantSend_NestedFramesGoOutAtOnceInOrder) {
+  std::unique_ptr<Node> node;
+  std::string sent;
+  bool raised = false;
+  NodeConfig c;
+  c.node_id = 5;
+  c.heartbeat_ms = 100;
+  c.tpdo = {PdoDefault{.valid = true, .mapping = {0x60410010}}};
+  NodeCallbacks cb;
+  cb.send = [&](const CanFrame& f) {
+    sent += (sent.empty() ? "" : " ") + ToString(f);
+    if (f.id == 0x185 && !raised) {
+      raised = true;
+      node->RaiseError(0x1000, 0x01, At(1));  // sends its EMCY from inside this callback
+    }
+  };
+  const std::span<const OdEntry> parts[] = {kDrive};
+  node = Node::Create(std::move(c), std::move(cb), parts).value();
+  node->Start(At(0));
+  sent.clear();
+  node->OnFrame(Frame("000#0105"), At(1));
+  EXPECT_EQ(sent, "185#0000 085#0010010000000000 705#05");
+  sent.clear();
+  node->OnFrame(Frame("605#4000100000000000"), At(2));
+  EXPECT_EQ(sent, "585#4300100092010200");
 }
 
 // Never-crash property over seeded random traffic (NMT, SDO, SYNC, PDO, heartbeats), with a
