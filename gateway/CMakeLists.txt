@@ -12,7 +12,7 @@ target_link_libraries(gw_sys PUBLIC gw_protocol fmt::fmt)
 
 gw_add_gtest(gateway_test
   SOURCES can_tx_queue_test.cpp event_loop_test.cpp atomic_file_test.cpp
-    posix_serial_port_test.cpp
+    posix_serial_port_test.cpp receive_filter_set_test.cpp
   LIBS gw_sys util)
 
 gw_add_gtest(socketcan_bus_test

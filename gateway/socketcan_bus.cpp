@@ -9,6 +9,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cstring>
 #include <vector>
 
@@ -213,10 +215,42 @@ Result<std::optional<ReceivedFrame>, SysError> SocketCanBus::ReceiveFrameUntil(
   }
 }
 
+namespace {
+
+// The kernel's control messages for one received frame: timestamp and drop counter.
+constexpr size_t kControlBytes = CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(uint32_t));
+
+// An event from a received kernel frame and its control messages; SO_RXQ_OVFL updates
+// `dropped`.
+CanRxEvent DecodeReceived(const can_frame& k, msghdr& msg, uint32_t& dropped) {
+  std::chrono::nanoseconds ts{0};
+  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+    if (c->cmsg_level != SOL_SOCKET)
+      continue;
+    if (c->cmsg_type == SO_TIMESTAMPNS) {
+      timespec t;
+      std::memcpy(&t, CMSG_DATA(c), sizeof t);
+      ts = std::chrono::seconds(t.tv_sec) + std::chrono::nanoseconds(t.tv_nsec);
+    } else if (c->cmsg_type == SO_RXQ_OVFL) {
+      std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+    }
+  }
+  if ((k.can_id & CAN_ERR_FLAG) != 0) {
+    CanErrorReport e;
+    e.error_class = k.can_id & CAN_ERR_MASK;
+    std::memcpy(e.data.data(), k.data, 8);
+    e.timestamp = ts;
+    return e;
+  }
+  return ReceivedFrame{FromKernel(k), ts};
+}
+
+}  // namespace
+
 Result<std::optional<CanRxEvent>, SysError> SocketCanBus::Receive() {
   can_frame k{};
   iovec iov{&k, sizeof k};
-  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(uint32_t))];
+  alignas(cmsghdr) char control[kControlBytes];
   msghdr msg{};
   msg.msg_iov = &iov;
   msg.msg_iovlen = 1;
@@ -235,28 +269,40 @@ Result<std::optional<CanRxEvent>, SysError> SocketCanBus::Receive() {
   if (static_cast<size_t>(n) < sizeof k) {
     return Unexpected(SysError{EBADMSG, "short CAN frame on " + ifname_});
   }
+  return std::optional<CanRxEvent>(DecodeReceived(k, msg, kernel_dropped_));
+}
 
-  std::chrono::nanoseconds ts{0};
-  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
-    if (c->cmsg_level != SOL_SOCKET)
-      continue;
-    if (c->cmsg_type == SO_TIMESTAMPNS) {
-      timespec t;
-      std::memcpy(&t, CMSG_DATA(c), sizeof t);
-      ts = std::chrono::seconds(t.tv_sec) + std::chrono::nanoseconds(t.tv_nsec);
-    } else if (c->cmsg_type == SO_RXQ_OVFL) {
-      std::memcpy(&kernel_dropped_, CMSG_DATA(c), sizeof kernel_dropped_);
-    }
+Result<size_t, SysError> SocketCanBus::ReceiveBatch(std::span<CanRxEvent> out) {
+  const size_t want = std::min(out.size(), kMaxBatch);
+  if (want == 0)
+    return size_t{0};
+  std::array<can_frame, kMaxBatch> frames;
+  std::array<iovec, kMaxBatch> iov;
+  alignas(cmsghdr) std::array<std::array<char, kControlBytes>, kMaxBatch> control;
+  std::array<mmsghdr, kMaxBatch> msgs;
+  for (size_t i = 0; i < want; ++i) {
+    iov[i] = iovec{&frames[i], sizeof(can_frame)};
+    msgs[i] = mmsghdr{};
+    msgs[i].msg_hdr.msg_iov = &iov[i];
+    msgs[i].msg_hdr.msg_iovlen = 1;
+    msgs[i].msg_hdr.msg_control = control[i].data();
+    msgs[i].msg_hdr.msg_controllen = kControlBytes;
   }
-
-  if ((k.can_id & CAN_ERR_FLAG) != 0) {
-    CanErrorReport e;
-    e.error_class = k.can_id & CAN_ERR_MASK;
-    std::memcpy(e.data.data(), k.data, 8);
-    e.timestamp = ts;
-    return std::optional<CanRxEvent>(e);
+  int n;
+  do {
+    n = ::recvmmsg(fd_, msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
+  } while (n < 0 && errno == EINTR);
+  if (n < 0) {
+    if (errno == EAGAIN)
+      return size_t{0};
+    return Unexpected(LastSysError("read " + ifname_));
   }
-  return std::optional<CanRxEvent>(ReceivedFrame{FromKernel(k), ts});
+  for (int i = 0; i < n; ++i) {
+    if (msgs[i].msg_len < sizeof(can_frame))
+      return Unexpected(SysError{EBADMSG, "short CAN frame on " + ifname_});
+    out[i] = DecodeReceived(frames[i], msgs[i].msg_hdr, kernel_dropped_);
+  }
+  return static_cast<size_t>(n);
 }
 
 }  // namespace tvs::gateway

@@ -2,6 +2,8 @@
 // protocol::CanFrame and the kernel's struct can_frame.
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <memory>
@@ -44,6 +46,40 @@ struct CanErrorReport {
 
 using CanRxEvent = std::variant<ReceivedFrame, CanErrorReport>;
 
+/// The acceptance filters in force on a socket as the daemon keeps them: one exact-match
+/// standard-ID filter per CAN-ID. Update() hands a new set to `apply` (SocketCanBus::SetFilters
+/// in the daemon, a fake in tests) only when it differs from the set in force, so the refresh
+/// after every receive batch costs neither a setsockopt nor a heap allocation while nothing
+/// changed. If `apply` fails the old set stays recorded (the next Update tries again).
+class ReceiveFilterSet {
+ public:
+  static constexpr size_t kMaxIds = 64;
+
+  /// `ids`: sorted, without duplicates, at most kMaxIds (GW_CHECK). True if `apply` ran.
+  template <typename Apply>
+  Result<bool, SysError> Update(std::span<const uint32_t> ids, Apply&& apply) {
+    GW_CHECK(ids.size() <= kMaxIds);
+    if (known_ && std::equal(ids.begin(), ids.end(), ids_.begin(), ids_.begin() + count_))
+      return false;
+    std::array<CanFilter, kMaxIds> filters;
+    for (size_t i = 0; i < ids.size(); ++i)
+      filters[i] = CanFilter{ids[i], 0x7FF, false};
+    GW_TRY(apply(std::span<const CanFilter>(filters.data(), ids.size())));
+    std::copy(ids.begin(), ids.end(), ids_.begin());
+    count_ = ids.size();
+    known_ = true;
+    return true;
+  }
+  /// A new socket: nothing is known to be in force, the next Update applies.
+  void Forget() { known_ = false; }
+  std::span<const uint32_t> ids() const { return {ids_.data(), count_}; }
+
+ private:
+  std::array<uint32_t, kMaxIds> ids_{};
+  size_t count_ = 0;
+  bool known_ = false;
+};
+
 class SocketCanBus {
  public:
   struct Options {
@@ -83,6 +119,13 @@ class SocketCanBus {
   /// Reads one frame without blocking. std::nullopt when nothing is waiting.
   /// @returns ENETDOWN when the interface went down; other errnos as the kernel gives them.
   Result<std::optional<CanRxEvent>, SysError> Receive();
+  /// Reads up to min(out.size(), kMaxBatch) events without blocking in one recvmmsg call
+  /// and returns how many it stored (0: nothing was waiting). Fewer than asked means the
+  /// queue was empty at that moment: the daemon's loop then goes back to epoll without the
+  /// extra read that Receive() needs to find out (one syscall per frame saved). Errors as
+  /// Receive(); events read before an error are returned first, the error on the next call.
+  static constexpr size_t kMaxBatch = 32;
+  Result<size_t, SysError> ReceiveBatch(std::span<CanRxEvent> out);
   /// Blocks (poll on fd()) until the next data frame or `deadline`; error reports are
   /// skipped. For tools and tests with no event loop; the daemon uses Receive() on EPOLLIN.
   /// std::nullopt at the deadline; errors as Receive().
