@@ -366,7 +366,7 @@ void Daemon::CheckShutdown(EventLoop::TimePoint now) {
 Result<void, SysError> Daemon::AttachBus(std::unique_ptr<SocketCanBus> bus) {
   bus_ = std::move(bus);
   tx_interest_ = false;
-  filters_.clear();
+  filters_.Forget();
   GW_TRY(loop_->Add(bus_->fd(), EPOLLIN, [this](uint32_t ev) { OnCanEvents(ev); }));
   RefreshFilters();
   return {};
@@ -477,23 +477,34 @@ void Daemon::OnCanEvents(uint32_t events) {
     UpdateTxInterest();
   }
   // Once exiting, frames still queued stay unread: the drives are off and the loop ends.
-  for (int i = 0; i < kMaxFramesPerWakeup && bus_ && !exiting_; ++i) {
-    auto ev = bus_->Receive();
-    if (!ev) {
-      BusFailed(ev.error());
+  // One recvmmsg per batch: a batch shorter than asked means the queue was empty, so a single
+  // frame costs one read, not a second one that finds nothing.
+  int handled = 0;
+  for (bool drained = false; !drained && handled < kMaxFramesPerWakeup && bus_ && !exiting_;) {
+    const size_t want =
+        std::min(rx_batch_.size(), static_cast<size_t>(kMaxFramesPerWakeup - handled));
+    auto got = bus_->ReceiveBatch(std::span<CanRxEvent>(rx_batch_.data(), want));
+    if (!got) {
+      BusFailed(got.error());
       return;
     }
-    if (!ev.value())
-      break;
-    if (auto* f = std::get_if<ReceivedFrame>(&*ev.value())) {
-      ++stats_.frames_in;
-      const auto now = Clock::now();
-      for (auto& a : axes_)
-        a->node->OnFrame(f->frame, now);
-      RunDrive(now);  // a controlword written by this frame acts before the next one
-    } else if (auto* e = std::get_if<CanErrorReport>(&*ev.value())) {
-      ++stats_.bus_errors;
-      Log(LogLevel::kWarning, "CAN error on {}: {}", config_.can_interface, e->Describe());
+    drained = got.value() < want;
+    for (size_t i = 0; i < got.value() && bus_ && !exiting_; ++i, ++handled) {
+      if (auto* f = std::get_if<ReceivedFrame>(&rx_batch_[i])) {
+        ++stats_.frames_in;
+        const auto now = Clock::now();
+        const uint64_t writes = DictionaryWrites();
+        for (auto& a : axes_)
+          a->node->OnFrame(f->frame, now);
+        // A controlword written by this frame acts before the next one. A frame that wrote
+        // nothing (an SDO upload, a SYNC without synchronous RPDOs) leaves the drive as it was:
+        // it runs at its own deadline, and the answer is not held up behind it.
+        if (DictionaryWrites() != writes || ReachesDriveWithoutWrite(f->frame))
+          RunDrive(now);
+      } else if (auto* e = std::get_if<CanErrorReport>(&rx_batch_[i])) {
+        ++stats_.bus_errors;
+        Log(LogLevel::kWarning, "CAN error on {}: {}", config_.can_interface, e->Describe());
+      }
     }
   }
   // SYNC-driven TPDOs leave after the rest of this batch (NodeConfig::defer_sync_tpdos): a
@@ -508,30 +519,36 @@ void Daemon::OnCanEvents(uint32_t events) {
   ArmDeadline();
 }
 
+uint64_t Daemon::DictionaryWrites() const {
+  uint64_t n = 0;
+  for (const auto& a : axes_)
+    n += a->node->od().write_count();
+  return n;
+}
+
+bool Daemon::ReachesDriveWithoutWrite(const CanFrame& frame) {
+  // NMT commands and heartbeats reach the drive through the node's callbacks (OnNmt,
+  // OnHeartbeat) rather than through a dictionary write.
+  return !frame.extended && (frame.id == 0x000 || (frame.id & 0x780u) == 0x700u);
+}
+
 void Daemon::RefreshFilters() {
   if (!bus_ || axes_.empty())
     return;
-  // The union of every node's COB-IDs (NMT 0x000 and SYNC are common to both).
-  std::vector<uint32_t> ids;
+  // The union of every node's COB-IDs (NMT 0x000 and SYNC are common to both), on the stack:
+  // this runs after every receive batch and almost always finds the set unchanged.
+  std::array<uint32_t, ReceiveFilterSet::kMaxIds> ids;
+  size_t n = 0;
   for (auto& a : axes_) {
-    for (uint32_t id : a->node->ReceiveCanIds())
-      ids.push_back(id);
+    for (uint32_t id : a->node->ReceiveCanIdSet())
+      ids[n++] = id;
   }
-  std::sort(ids.begin(), ids.end());
-  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  std::vector<CanFilter> wanted;
-  for (uint32_t id : ids)
-    wanted.push_back(CanFilter{id, 0x7FF, false});
-  auto same = [](const CanFilter& a, const CanFilter& b) {
-    return a.id == b.id && a.mask == b.mask && a.extended == b.extended;
-  };
-  if (std::equal(wanted.begin(), wanted.end(), filters_.begin(), filters_.end(), same))
-    return;
-  if (auto r = bus_->SetFilters(wanted); !r) {
+  std::sort(ids.begin(), ids.begin() + n);
+  n = static_cast<size_t>(std::unique(ids.begin(), ids.begin() + n) - ids.begin());
+  auto r = filters_.Update(std::span<const uint32_t>(ids.data(), n),
+                           [this](std::span<const CanFilter> f) { return bus_->SetFilters(f); });
+  if (!r)
     Log(LogLevel::kError, "cannot set CAN filters: {}", r.error().Describe());
-    return;
-  }
-  filters_ = std::move(wanted);
 }
 
 void Daemon::BusFailed(const SysError& error) {

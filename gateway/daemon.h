@@ -14,6 +14,7 @@
 // second signal exits at once.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <memory>
@@ -90,6 +91,10 @@ class Daemon {
   void OnDeadline();
   void ArmDeadline();
   void RefreshFilters();
+  /// Sum of every node's ObjectDictionary::write_count(): did a frame change anything?
+  uint64_t DictionaryWrites() const;
+  /// Frames that act on the drive through node callbacks, not dictionary writes.
+  static bool ReachesDriveWithoutWrite(const protocol::CanFrame& frame);
   void BusFailed(const SysError& error);
   void TryReopenBus();
   Result<void, SysError> AttachBus(std::unique_ptr<SocketCanBus> bus);
@@ -107,8 +112,9 @@ class Daemon {
   uint32_t logged_connections_ = 0;
   uint32_t logged_device_resets_ = 0;
   std::optional<EventLoop::TimePoint> shutdown_deadline_;
-  bool exiting_ = false;  // Exit() called: the shutdown line is logged once
-  std::vector<CanFilter> filters_;
+  bool exiting_ = false;      // Exit() called: the shutdown line is logged once
+  ReceiveFilterSet filters_;  // what the kernel filters now
+  std::array<CanRxEvent, SocketCanBus::kMaxBatch> rx_batch_;  // one recvmmsg's frames
   bool tx_interest_ = false;
   std::optional<EventLoop::TimePoint> reopen_at_;
   std::optional<EventLoop::TimePoint> watchdog_at_;
