@@ -14,7 +14,8 @@
 //   boot-bench host [--runs N]
 //     In one process, no SocketCAN: the Node from CreateGatewayNode and the Drive over the
 //     in-process simulated axis (tvs-gatewayd --backend sim), fed frame by frame the way
-//     Daemon::OnCanEvents feeds them (OnFrame, RunDrive, the end of the batch: a SYNC's
+//     Daemon::OnCanEvents feeds them (OnFrame, RunDrive if the frame wrote to the dictionary or
+//     was NMT or a heartbeat, the end of the batch: a SYNC's
 //     TPDOs, the filter set, the next deadline),
 //     with the deadline handler run between frames when due. Per frame: request in -> answer
 //     out, and request in -> all of the frame's work done (the node's share: the next
@@ -224,9 +225,14 @@ class InProcessGateway {
     expect_id_ = expect_id;
     answered_.reset();
     const auto t0 = Clock::now();
+    const uint64_t writes = node_->od().write_count();
     node_->OnFrame(request, t0);
     const auto t_frame = Clock::now();
-    RunDrive(t0);
+    // As the daemon: the drive runs after a frame that wrote to the dictionary, an NMT command
+    // or a heartbeat; otherwise at its own deadline.
+    if (node_->od().write_count() != writes || request.id == 0x000 ||
+        (request.id & 0x780u) == 0x700u)
+      RunDrive(t0);
     const auto t_drive = Clock::now();
     node_->FlushSyncTpdos(t_drive);  // the end of the receive batch (a SYNC's TPDOs)
     RefreshFilters();
