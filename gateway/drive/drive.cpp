@@ -643,18 +643,12 @@ void Drive::SubmitPositionErrorThreshold() {
 void Drive::SubmitEnable() {
   lm629::TrajectoryParams p;
   p.stop = lm629::StopMode::kAbruptly;
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  GW_CHECK(start.has_value());
-  lm629::BusBatch b = ClearMotionFlagsBatch();
-  b.Append(*start);
-  Submit(b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
+  const std::optional<lm629::BusBatch> b = MotionStartBatch(p);
+  GW_CHECK(b.has_value());
+  Submit(*b, [this](Result<lm629::BusReply, lm629::Lm629Error> r) {
     const auto ok = CheckStart(r);
     if (!ok.has_value())
-      RaiseFault(ok.error() == lm629::Lm629Error::kCommandError ? kFaultCommandError
-                                                                : kFaultLinkOrTelemetry,
-                 ok.error() == lm629::Lm629Error::kCommandError
-                     ? protocol::canopen::kErrManufacturer
-                     : protocol::canopen::kErrCommunication);
+      RaiseStartFault(*this, ok.error());
   });
 }
 

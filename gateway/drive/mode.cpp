@@ -16,6 +16,15 @@ lm629::BusBatch ClearMotionFlagsBatch() {
   return lm629::MakeResetInterruptsBatch(s);
 }
 
+std::optional<lm629::BusBatch> MotionStartBatch(const lm629::TrajectoryParams& p) {
+  auto start = lm629::MakeLoadAndStartBatch(p);
+  if (!start.has_value())
+    return std::nullopt;
+  lm629::BusBatch b = ClearMotionFlagsBatch();
+  b.Append(*start);
+  return b;
+}
+
 Result<void, lm629::Lm629Error> CheckStart(const Result<lm629::BusReply, lm629::Lm629Error>& r) {
   if (!r.has_value())
     return Unexpected(r.error());

@@ -18,6 +18,7 @@
 #include "gateway/drive/axis.h"
 #include "lm629/bus_ops.h"
 #include "lm629/error.h"
+#include "lm629/operations.h"
 #include "lm629/units.h"
 #include "protocol/canopen/object_dictionary.h"
 #include "protocol/canopen/sdo_abort.h"
@@ -136,6 +137,9 @@ std::unique_ptr<DriveMode> MakeHomingMode(ModeContext& ctx);           // 6, hom
 /// RSTI for the flags a new trajectory makes meaningless: command error, trajectory complete,
 /// breakpoint (position error and index stay for the fault logic).
 lm629::BusBatch ClearMotionFlagsBatch();
+/// ClearMotionFlagsBatch + LTRJ `p` + STT (+ the status read CheckStart looks at); nullopt
+/// if `p` cannot be encoded (the callers fault 0xFF80).
+std::optional<lm629::BusBatch> MotionStartBatch(const lm629::TrajectoryParams& p);
 /// A start batch's outcome: its link error, or the chip's command error from the status read.
 Result<void, lm629::Lm629Error> CheckStart(const Result<lm629::BusReply, lm629::Lm629Error>& r);
 /// The fault a failed start raises: 0xFF80 for a command error, else 0x7500 (link).

@@ -130,20 +130,18 @@ void ProfilePositionMode::RunSetPoint(const SetPoint& sp) {
   if (chip.setpoint_velocity_word != *vel)
     p.velocity = *vel;
   p.position = sp.target_counts;
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  if (!start.has_value()) {
+  const std::optional<lm629::BusBatch> b = MotionStartBatch(p);
+  if (!b.has_value()) {
     ctx_.RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
     return;
   }
-  lm629::BusBatch b = ClearMotionFlagsBatch();
-  b.Append(*start);
   set_point_in_flight_ = true;
   target_reached_ = false;
   in_window_since_.reset();
   ctx_.frame().last_target_user = sp.target_user;
   const std::optional<uint32_t> acc_loaded = p.acceleration;
   const uint32_t vel_word = *vel;
-  ctx_.Submit(b, [this, sp, acc_loaded, vel_word](Result<lm629::BusReply, lm629::Lm629Error> r) {
+  ctx_.Submit(*b, [this, sp, acc_loaded, vel_word](Result<lm629::BusReply, lm629::Lm629Error> r) {
     if (!set_point_in_flight_)
       return;  // superseded (halt, quick stop, fault, mode change)
     set_point_in_flight_ = false;

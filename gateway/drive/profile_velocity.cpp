@@ -99,20 +99,18 @@ void ProfileVelocityMode::StartVelocity() {
     p.acceleration = std::min(*acc, cmd->word);
     p.velocity = cmd->word;
   }
-  auto start = lm629::MakeLoadAndStartBatch(p);
-  if (!start.has_value()) {
+  const std::optional<lm629::BusBatch> b = MotionStartBatch(p);
+  if (!b.has_value()) {
     ctx_.RaiseFault(kFaultCommandError, protocol::canopen::kErrManufacturer);
     return;
   }
-  lm629::BusBatch b = ClearMotionFlagsBatch();
-  b.Append(*start);
   running_rpm_ = static_cast<double>(rpm);
   running_ = rpm != 0;
   chip.ForgetSetPoint();
   in_window_ = false;
   window_since_.reset();
   const uint32_t word = p.acceleration.value_or(chip.acceleration_word.value_or(0));
-  ctx_.Submit(b, [this, word](Result<lm629::BusReply, lm629::Lm629Error> r) {
+  ctx_.Submit(*b, [this, word](Result<lm629::BusReply, lm629::Lm629Error> r) {
     const auto ok = CheckStart(r);
     if (!ok.has_value()) {
       RaiseStartFault(ctx_, ok.error());
