@@ -88,8 +88,8 @@ constexpr OdEntry Sub(uint16_t index,
 using T = OdDataType;
 using A = OdAccess;
 
-// Defaults: EPOS-like where reference/canopen.md gives one, else chosen and listed in
-// docs/cia402.md. Gains: the simulator's tuned set (sim/experiment.h: kp 1000, ki 50,
+// Defaults: EPOS-like where the EPOS2/EPOS4 Firmware Specifications give one, else chosen and
+// listed in docs/cia402.md. Gains: the simulator's tuned set (sim/experiment.h: kp 1000, ki 50,
 // kd 1000, il 2000, ds 0).
 constexpr OdEntry kDriveEntries[] = {
     Var(kObjIntegrationLimit,
