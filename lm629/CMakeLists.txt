@@ -1,5 +1,6 @@
 # lm629/: LM629 command set, units and host-side driver over an abstract port
-# (DESIGN.md "Layout"). Depends on protocol/ only; exception-free (STYLE.md rule 11).
+# (docs/architecture.md, "Folders, and what each may depend on"). Depends on protocol/ only;
+# exception-free (docs/architecture.md, "Errors are values").
 add_library(gw_lm629 STATIC
   bus_ops.cpp
   commands.cpp

@@ -24,7 +24,7 @@ enum class BusOpKind : uint8_t {
   kReadData = 3,      // read one data-port byte; appended to the reply
   kReadStatus = 4,    // read the status byte once (no wait); appended to the reply
   kWaitReset = 5,     // poll the status byte until (s & BFh) == 84h, the reset-complete
-                      // value (reference/lm629.md §2.5); bounded, else kResetFailed
+                      // value (LM629 datasheet p14); bounded, else kResetFailed
 };
 
 struct BusOp {

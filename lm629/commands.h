@@ -1,6 +1,6 @@
 // The LM628/LM629 command set, status byte, signals register, control words and data word
-// layouts (reference/lm629.md §2-§6; TI datasheet SNVS781C). Pure constexpr values and
-// decoders: shared by the host driver (lm629/driver.h), the chip model (sim/) and the
+// layouts (TI LM628/LM629 datasheet SNVS781C: host interface, Table 2, p16-24). Pure constexpr
+// values and decoders: shared by the host driver (lm629/driver.h), the chip model (sim/) and the
 // firmware. Names here are stable: other modules depend on them.
 #pragma once
 
@@ -12,12 +12,12 @@
 namespace tvs::lm629 {
 
 // ---------------------------------------------------------------------------------------
-// Command codes (datasheet Table 2, "LM628/629 user command set"; reference/lm629.md §3,
+// Command codes (datasheet Table 2, "LM628/629 user command set";
 // the codes agree across the datasheet and every driver surveyed).
 // ---------------------------------------------------------------------------------------
 
 enum class Lm629Command : uint8_t {
-  kReset = 0x00,                          // RESET: reset the chip (§2.5)
+  kReset = 0x00,                          // RESET: reset the chip (p14)
   kStartMotion = 0x01,                    // STT: transfer trajectory buffers, start
   kDefineHome = 0x02,                     // DFH: current position := 0
   kSetIndexPosition = 0x03,               // SIP: latch position at the next index pulse
@@ -65,7 +65,7 @@ struct CommandInfo {
   bool allowed_during_motion;  // datasheet Table 2 notes 4-6 (STT: only if acc unchanged)
 };
 
-/// Every command, in code order (datasheet Table 2; reference/lm629.md §3 "Host data").
+/// Every command, in code order (datasheet Table 2, "Host data").
 inline constexpr std::array<CommandInfo, 22> kCommandTable = {{
     {Lm629Command::kReset, "RESET", DataDirection::kNone, 0, 0, true},
     {Lm629Command::kStartMotion, "STT", DataDirection::kNone, 0, 0, true},
@@ -92,7 +92,7 @@ inline constexpr std::array<CommandInfo, 22> kCommandTable = {{
 }};
 
 /// The table entry for a command byte, or nullopt for a code the datasheet does not define
-/// (what the chip does with those is UNCERTAIN, reference/lm629.md §15 item 10).
+/// (what the chip does with those is UNCERTAIN, docs/simulator.md UNCERTAIN point 10).
 std::optional<CommandInfo> FindCommand(uint8_t code);
 
 /// The table entry for `command` (always exists).
@@ -103,7 +103,7 @@ std::string_view Mnemonic(Lm629Command command);
 
 // ---------------------------------------------------------------------------------------
 // Data word layouts (datasheet p14 "Reading and writing", p18-19 LFIL/LTRJ, p22-24 reads:
-// "the first byte written/read is the more significant"; reference/lm629.md §2.2).
+// "the first byte written/read is the more significant").
 // Every transfer is a whole number of 16-bit words, each word high byte first; a 32-bit
 // value is two words, high word first. So the bus carries plain big-endian bytes.
 // ---------------------------------------------------------------------------------------
@@ -125,7 +125,7 @@ constexpr uint32_t WordsToLong(uint16_t high, uint16_t low) {
   return (static_cast<uint32_t>(high) << 16) | low;
 }
 
-// Data ranges (datasheet p19-20 LTRJ/SBPA, p22-24 reads; reference/lm629.md §3, §5, §6).
+// Data ranges (datasheet p19-20 LTRJ/SBPA, p22-24 reads, Table 2).
 inline constexpr int32_t kMinPositionCounts = -0x40000000;      // C0000000h = -2^30
 inline constexpr int32_t kMaxPositionCounts = 0x3FFFFFFF;       // 2^30 - 1
 inline constexpr uint32_t kMaxVelocityWord = 0x3FFFFFFF;        // 16.16 counts/sample, positive
@@ -134,10 +134,10 @@ inline constexpr uint16_t kMaxPositionErrorThreshold = 0x7FFF;  // LPEI/LPES dat
 inline constexpr uint16_t kMaxFilterCoefficient = 0x7FFF;       // kp, ki, kd, il: positive only
 
 // ---------------------------------------------------------------------------------------
-// Status byte (RDSTAT; datasheet p21-22 Table 7; reference/lm629.md §4.1).
+// Status byte (RDSTAT; datasheet p21-22 Table 7).
 // ---------------------------------------------------------------------------------------
 
-inline constexpr uint8_t kStatusBusy = 0x01;                // bit 0: busy (§2.3)
+inline constexpr uint8_t kStatusBusy = 0x01;                // bit 0: busy (busy bit)
 inline constexpr uint8_t kStatusCommandError = 0x02;        // bit 1 [int]
 inline constexpr uint8_t kStatusTrajectoryComplete = 0x04;  // bit 2 [int]: on target | off
 inline constexpr uint8_t kStatusIndexPulse = 0x08;          // bit 3 [int]: index captured
@@ -146,8 +146,8 @@ inline constexpr uint8_t kStatusPositionError = 0x20;       // bit 5 [int]: exce
 inline constexpr uint8_t kStatusBreakpoint = 0x40;          // bit 6 [int]: breakpoint reached
 inline constexpr uint8_t kStatusMotorOff = 0x80;            // bit 7: live level, not latched
 
-// Reset check values (datasheet pin-27 text as quoted by slgrobotics; reference/lm629.md
-// §2.5). Bit 6 (breakpoint) may or may not be set after reset, hence the mask 0BFh.
+// Reset check values (datasheet pin-27 text as quoted by slgrobotics; datasheet
+// p14). Bit 6 (breakpoint) may or may not be set after reset, hence the mask 0BFh.
 inline constexpr uint8_t kResetCheckMask = 0xBF;
 inline constexpr uint8_t kStatusAfterReset = 0x84;      // or C4h: motor off + traj. complete
 inline constexpr uint8_t kStatusAfterResetRsti = 0x80;  // or C0h: motor off only
@@ -187,7 +187,7 @@ struct StatusByte {
 };
 
 // ---------------------------------------------------------------------------------------
-// Interrupt conditions for MSKI and RSTI (datasheet p16-17; reference/lm629.md §3.1): the
+// Interrupt conditions for MSKI and RSTI (datasheet p16-17): the
 // data word's bits 1-6 are the status byte's bits 1-6; other bits are ignored (we send 0).
 // MSKI: 1 = the condition drives HI. RSTI: 0 = clear that flag, 1 = leave it.
 // ---------------------------------------------------------------------------------------
@@ -236,7 +236,7 @@ constexpr uint16_t RstiWord(InterruptSet to_clear) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Signals register (RDSIGS, 16 bits; datasheet p22-23; reference/lm629.md §4.2).
+// Signals register (RDSIGS, 16 bits; datasheet p22-23).
 // ---------------------------------------------------------------------------------------
 
 inline constexpr uint16_t kSignalAcquireNextIndex = 0x0001;     // bit 0: set by SIP
@@ -291,7 +291,7 @@ struct Signals {
 };
 
 // ---------------------------------------------------------------------------------------
-// LFIL filter control word (datasheet p18-19; reference/lm629.md §5). Coefficient words
+// LFIL filter control word (datasheet p18-19). Coefficient words
 // follow in the fixed order kp, ki, kd, il, only those flagged.
 // ---------------------------------------------------------------------------------------
 
@@ -351,7 +351,7 @@ class FilterControlWord {
 };
 
 // ---------------------------------------------------------------------------------------
-// LTRJ trajectory control word (datasheet p19-20 Tables 5/6; reference/lm629.md §6). Data
+// LTRJ trajectory control word (datasheet p19-20 Tables 5/6). Data
 // words follow in the fixed order acceleration, velocity, position (each two words).
 // ---------------------------------------------------------------------------------------
 

@@ -7,7 +7,7 @@
 namespace tvs::lm629 {
 namespace {
 
-// Codes from datasheet Table 2 (reference/lm629.md §3), one literal per command.
+// Codes from datasheet Table 2 (TI SNVS781C), one literal per command.
 TEST(Lm629Command, Codes_MatchDatasheetTable2) {
   EXPECT_EQ(CommandCode(Lm629Command::kReset), 0x00);
   EXPECT_EQ(CommandCode(Lm629Command::kStartMotion), 0x01);
@@ -45,7 +45,7 @@ TEST(Lm629Command, Table_HasEveryCodeOnceWithDatasheetMnemonic) {
   EXPECT_EQ(Mnemonic(Lm629Command::kLoadPositionErrorForStop), "LPES");
 }
 
-// Host data byte counts from reference/lm629.md §3 (bytes / 2 = words).
+// Host data byte counts from datasheet Table 2 (bytes / 2 = words).
 TEST(Lm629Command, WordCounts_MatchHostDataColumn) {
   auto words = [](Lm629Command c) {
     const CommandInfo& i = Info(c);
@@ -76,7 +76,7 @@ TEST(Lm629Command, FindCommand_UndefinedCode_ReturnsNullopt) {
 TEST(DataWords, WordAndLong_HighFirst) {
   EXPECT_EQ(WordToBytes(0x1E08), (std::array<uint8_t, 2>{0x1E, 0x08}));
   EXPECT_EQ(BytesToWord(0x12, 0x34), 0x1234);
-  // Datasheet example velocity 0006D3A0h (reference/lm629.md §7, 6 MHz).
+  // Datasheet example velocity 0006D3A0h (datasheet user-units worked example, 6 MHz).
   EXPECT_EQ(LongToWords(0x0006D3A0), (std::array<uint16_t, 2>{0x0006, 0xD3A0}));
   EXPECT_EQ(WordsToLong(0x0006, 0xD3A0), 0x0006D3A0u);
   EXPECT_EQ(LongToWords(static_cast<uint32_t>(kMinPositionCounts)),
@@ -142,7 +142,7 @@ TEST(Signals, Decode_EachBit_MapsToItsField) {
   }
 }
 
-// After reset: 8-bit mode, motor off, trajectory complete (reference/lm629.md §2.5, §4.2).
+// After reset: 8-bit mode, motor off, trajectory complete (LM629 datasheet p14, p23).
 TEST(Signals, Decode_AfterReset0184h) {
   const Signals s = Signals::Decode(0x0184);
   EXPECT_TRUE(s.eight_bit_output);
@@ -184,7 +184,7 @@ TEST(FilterControlWord, FromWord_DecodesFlags) {
   EXPECT_EQ(FilterDataWordCount(0x00F0), 1);  // bits 7-4 unused
 }
 
-// Typical words from reference/lm629.md §6 (datasheet, AN-693, ULC, eftl93, krobot).
+// Typical words from the datasheet (p19-20), AN-693 and the ULC, eftl93 and krobot drivers.
 TEST(TrajectoryControlWord, TypicalWords_MatchDrivers) {
   using T = TrajectoryControlWord;
   EXPECT_EQ(T().LoadAcceleration().LoadVelocity().LoadPosition().word(), 0x002A);

@@ -1,5 +1,5 @@
-// Lm629Driver: the host-side LM629 driver over an abstract Lm629Port (reference/lm629.md
-// §2.3 busy protocol, §2.5 reset check, §3-§6 commands). Every operation is built as a
+// Lm629Driver: the host-side LM629 driver over an abstract Lm629Port (LM629 datasheet:
+// busy bit, reset p14, commands p16-24; docs/lm629.md). Every operation is built as a
 // BusBatch by lm629/operations.h and run by Execute(), so what runs locally is exactly what
 // the link would ship to the Arduino. No clocks, no I/O of its own: poll counts bound every
 // wait (time is the port's business).

@@ -200,7 +200,7 @@ TEST_F(DriverTest, LoadFilter_CoefficientAbove7FFFh_OutOfRangeNothingSent) {
   EXPECT_THAT(driver_.LoadFilter(f), IsError(Lm629Error::kOutOfRange));
 }
 
-// Datasheet worked example (6 MHz words, reference/lm629.md §7).
+// Datasheet worked example (6 MHz words, datasheet user-units example).
 TEST_F(DriverTest, MoveTo_Absolute_Ltrj002AhAccVelPosThenStt) {
   port_.Expect(Concat({Command(0x1F),
                        WriteWord(0x00, 0x2A),

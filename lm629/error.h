@@ -1,5 +1,5 @@
-// Errors of the LM629 layer (STYLE.md rule 9). The CiA 402 drive maps them to SDO aborts
-// and EMCYs in one place (ToSdoAbort(Lm629Error), not here).
+// Errors of the LM629 layer (docs/architecture.md: errors are values). The CiA 402 drive maps them
+// to SDO aborts and EMCYs in one place (ToSdoAbort(Lm629Error), not here).
 #pragma once
 
 #include <cstdint>

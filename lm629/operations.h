@@ -1,7 +1,7 @@
 // Every LM629 host operation as a pure function: parameters in, a BusBatch out (and, for
 // reads, a decoder from the reply bytes to a typed value). No I/O: Lm629Driver runs these
 // batches over an Lm629Port; the link can ship them to the Arduino unchanged. Each batch
-// follows the datasheet busy protocol (reference/lm629.md §2.3): a kWaitNotBusy before
+// follows the datasheet busy protocol (datasheet busy bit): a kWaitNotBusy before
 // every command byte and before every 16-bit data word, never between a word's two bytes.
 #pragma once
 
@@ -55,7 +55,7 @@ enum class OnPositionError : uint8_t {
 /// Motor output port width. The LM629 has only the 8-bit sign/magnitude PWM output, so it
 /// must stay in 8-bit mode: PORT12 would switch the filter output to 12-bit extraction
 /// meant for the LM628's multiplexed DAC port, which the LM629's PWM cannot represent
-/// (reference/lm629.md §3, Mesa driver: "better not").
+/// (datasheet Table 2; the Mesa driver: "better not").
 enum class OutputPort : uint8_t { k8Bit, k12Bit };
 enum class ChipVariant : uint8_t { kLm628, kLm629 };
 

@@ -80,7 +80,7 @@ TEST(Operations, ResetBatch_ResetWaitRstiStatus) {
   EXPECT_EQ(b.reply_size(), 1u);
 }
 
-// Datasheet worked example at 6 MHz (reference/lm629.md §7) as one LTRJ + STT batch.
+// Datasheet worked example at 6 MHz (datasheet user-units example) as one LTRJ + STT batch.
 TEST(Operations, LoadAndStart_DatasheetExample_ExactOps) {
   TrajectoryParams p;
   p.acceleration = 0x0000000F;

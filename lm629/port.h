@@ -1,7 +1,7 @@
-// The LM629 host port seam (STYLE.md rule 12): one byte-level bus cycle per call. The
-// busy protocol is NOT done here: the driver (lm629/driver.h) polls ReadStatus() itself,
-// so a port is a plain bus adapter. Implementations: SerialLm629Port (gateway/, over the
-// link to the Arduino), sim::Lm629Chip (sim/), ScriptedLm629Port (tests).
+// The LM629 host port seam (docs/architecture.md: hardware seams are small interfaces): one
+// byte-level bus cycle per call. The busy protocol is NOT done here: the driver (lm629/driver.h)
+// polls ReadStatus() itself, so a port is a plain bus adapter. Implementations: SerialLm629Port
+// (gateway/, over the link to the Arduino), sim::Lm629Chip (sim/), ScriptedLm629Port (tests).
 #pragma once
 
 #include <cstdint>

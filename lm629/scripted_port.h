@@ -1,8 +1,9 @@
 // ScriptedLm629Port: a test double that replays an expected list of host-port transactions
-// (STYLE.md rule 12, after pigweed's pw_i2c MockInitiator). Any transaction that is not the
-// next expected one fails the test with ADD_FAILURE naming both, and returns kLinkError so
-// the code under test stops. Finalize() fails the test if expected transactions are left.
-// Part of the gw_lm629_testing library (links GoogleTest); never used in production code.
+// (docs/architecture.md: hardware seams are small interfaces, after pigweed's pw_i2c
+// MockInitiator). Any transaction that is not the next expected one fails the test with ADD_FAILURE
+// naming both, and returns kLinkError so the code under test stops. Finalize() fails the test if
+// expected transactions are left. Part of the gw_lm629_testing library (links GoogleTest); never
+// used in production code.
 #pragma once
 
 #include <cstddef>

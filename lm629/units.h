@@ -1,6 +1,6 @@
-// Unit conversions between EPOS-style units (DESIGN.md "Units and identity": position in
+// Unit conversions between EPOS-style units (docs/architecture.md "Units and identity": position in
 // increments = quadrature counts, velocity in rpm, acceleration in rpm/s), SI units (rad,
-// rad/s, rad/s^2) and the LM629's own units (reference/lm629.md §7):
+// rad/s, rad/s^2) and the LM629's own units (LM629 datasheet user units; docs/lm629.md):
 //   position      counts (4 per encoder line), signed, -2^30 .. 2^30-1
 //   velocity      counts/sample   x 65536 (16.16 fixed point), positive, <= 3FFFFFFFh
 //   acceleration  counts/sample^2 x 65536 (16.16 fixed point), positive, <= 3FFFFFFFh

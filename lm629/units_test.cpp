@@ -31,7 +31,7 @@ TEST(UnitConverter, Create_BadClockOrResolution_InvalidArgument) {
   EXPECT_THAT(UnitConverter::Create(kClock8MHz_Hz, 0), IsError(Lm629Error::kInvalidArgument));
 }
 
-// Datasheet worked example (reference/lm629.md §7): 500-line encoder (R = 2000), 600 rpm,
+// Datasheet worked example (LM629 datasheet user units): 500-line encoder (R = 2000), 600 rpm,
 // 1 rev/s^2, 100 revolutions. The 6 MHz words 0006D3A0h / 0000000Fh are the datasheet's.
 TEST(UnitConverter, DatasheetExample_6MHz) {
   const UnitConverter u = Make(kClock6MHz_Hz, 2000);

@@ -3,8 +3,9 @@
 //
 // Pin map (docs/firmware.md has the table):
 //   PORTA PA0..PA7 (Mega D22..D29)  <->  LM629 D0..D7 (whole port: one IN/OUT per bus access)
-//         UNCERTAIN: which DIP pin is D0 (reference/lm629.md §2.1 sources conflict); PAn must
-//         be wired to the chip's Dn per the fitted part's connection diagram (docs/firmware.md).
+//         UNCERTAIN: which DIP pin is D0 (the LM629 datasheet's pin table and its text conflict);
+//         PAn must be wired to the chip's Dn per the fitted part's connection diagram
+//         (docs/firmware.md).
 //   PORTC PC0 (D37) /RD   PC1 (D36) /WR   PC2 (D35) PS
 //         PC3 (D34) /CS0  PC4 (D33) /CS1  PC5 (D32) /RST0  PC6 (D31) /RST1  PC7 (D30) unused
 // Built by firmware/CMakeLists.txt with avr-g++ directly (no Arduino core library).

@@ -1,10 +1,10 @@
 // Test double for Hal (host only, C++20): a pin-level model of the LM629 host port, simple
 // enough to check bus-cycle ordering, plus a fake microsecond clock and UART.
 //
-// Each chip decodes strobes the way the datasheet describes (reference/lm629.md §2.2-2.3):
-// /WR rising with /CS low latches D0-D7 (PS low: command, PS high: data byte); /RD falling with
-// /CS low drives the status byte (PS low) or the next scripted data byte (PS high). Busy is set
-// after a command and after the second byte of each word, for `busy_polls` status reads.
+// Each chip decodes strobes the way the datasheet describes (LM629 datasheet bus cycles and busy
+// bit): /WR rising with /CS low latches D0-D7 (PS low: command, PS high: data byte); /RD falling
+// with /CS low drives the status byte (PS low) or the next scripted data byte (PS high). Busy is
+// set after a command and after the second byte of each word, for `busy_polls` status reads.
 //
 // Every transfer is logged as an event "<chip>:<kind> <hex>": S = status read, C = command
 // write, W = data byte write, R = data byte read, plus "<chip>:RST <n>us" for a reset pulse.

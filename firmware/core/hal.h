@@ -22,7 +22,7 @@ class Hal {
  public:
   // ---- LM629 host port. Shared: D0-D7, /RD, /WR, PS. Per chip: /CS, /RST. `high` is the
   // electrical level: /CS, /RD, /WR, /RST are active low; PS low = command/status port, PS high
-  // = data port (reference/lm629.md §2.2). A chip index >= kMaxChips is ignored.
+  // = data port (LM629 datasheet bus cycles). A chip index >= kMaxChips is ignored.
 
   /// true: the MCU drives D0-D7; false: D0-D7 are inputs (the chip may drive them).
   void SetDataBusOutput(bool output) { DoSetDataBusOutput(output); }

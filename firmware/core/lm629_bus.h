@@ -1,8 +1,8 @@
 // LM629 host-port driver over the pin-level Hal: bus cycles, the busy-bit protocol and the
-// hardware reset pulse (reference/lm629.md §2.2-§2.5).
+// hardware reset pulse (LM629 datasheet: bus cycles, busy bit, AC timing p3-4, RESET p14).
 //
-// Busy protocol (§2.3, as in every driver surveyed): read the status byte until busy (bit 0)
-// is clear before writing a command byte and before each data word (write or read), never
+// Busy protocol (datasheet busy bit, as in every driver surveyed): read the status byte until busy
+// (bit 0) is clear before writing a command byte and before each data word (write or read), never
 // between the two bytes of one word, which go back to back high byte first.
 //
 // Freestanding C++14 (avr-g++ 5.4). Header-only: PinLm629Bus is a template.
@@ -16,7 +16,7 @@ namespace tvs {
 namespace firmware {
 
 /// LM629 command codes the firmware issues itself (telemetry). Datasheet command table,
-/// reference/lm629.md §3. The host-side command set lives in lm629/ (C++20, not usable on AVR).
+/// LM629 datasheet Table 2. The host-side command set lives in lm629/ (C++20, not usable on AVR).
 enum class Lm629Command : uint8_t {
   kReadDesiredPosition = 0x08,  // RDDP, 4 bytes
   kReadRealPosition = 0x0A,     // RDRP, 4 bytes
@@ -24,16 +24,16 @@ enum class Lm629Command : uint8_t {
   kReadSignals = 0x0C,          // RDSIGS, 2 bytes
 };
 
-constexpr uint8_t kStatusBusy = 0x01;  ///< status byte bit 0 (reference/lm629.md §4.1)
+constexpr uint8_t kStatusBusy = 0x01;  ///< status byte bit 0 (LM629 datasheet p21)
 
 /// Give up on the busy bit after this long. The datasheet bounds busy at 100 µs (typically
-/// 15-25 µs, reference/lm629.md §2.3); drivers give up after ~150 µs (slgrobotics). UNCERTAIN
+/// 15-25 µs, LM629 datasheet busy bit); drivers give up after ~150 µs (slgrobotics). UNCERTAIN
 /// (no datasheet limit for the host side): 200 µs = twice the worst documented busy time, so
 /// a slow but healthy chip is never reported busy, and a dead one costs at most 0.2 ms.
 /// Tested: Lm629BusTest.StuckBusy_TimesOutAfter200usWithoutWriting.
 constexpr uint32_t kBusyTimeoutUs = 200;
 
-/// /RST low time. UNCERTAIN (reference/lm629.md §2.4 T6: the datasheet value was not
+/// /RST low time. UNCERTAIN (LM629 datasheet AC timing p3-4, T6: the datasheet value was not
 /// retrieved; drivers say >= 8 clock periods, i.e. 1 µs at 8 MHz, 1.33 µs at 6 MHz, and use
 /// 1-12 µs). 10 µs leaves a wide margin at any clock and costs nothing next to the 1.5 ms the
 /// reset itself takes. Tested: Lm629BusTest.PulseReset_HoldsRstLow10usThenStatusIsZero.
@@ -53,7 +53,7 @@ class Lm629Bus {
   /// Call once before any other method.
   void Init() { DoInit(); }
 
-  /// RDSTAT: one status read (PS low), no busy wait; allowed even while busy (§2.2).
+  /// RDSTAT: one status read (PS low), no busy wait; allowed even while busy (datasheet p21).
   uint8_t ReadStatus(uint8_t chip) { return DoReadStatus(chip); }
 
   /// Polls the status byte until busy is clear. *status gets the last status read.
@@ -66,7 +66,7 @@ class Lm629Bus {
   BusStatus WriteWord(uint8_t chip, uint16_t word) { return DoWriteWord(chip, word); }
   /// Busy-waits, then reads one data word, high byte first. @returns kBusyTimeout (not read).
   BusStatus ReadWord(uint8_t chip, uint16_t* word) { return DoReadWord(chip, word); }
-  /// Two words, high word first (32-bit registers, §2.2).
+  /// Two words, high word first (32-bit registers, datasheet host interface).
   BusStatus ReadLong(uint8_t chip, uint32_t* value) {
     uint16_t hi = 0;
     uint16_t lo = 0;
@@ -115,10 +115,10 @@ class PinLm629Bus final : public Lm629Bus {
     hal_.SetDataBusOutput(false);
   }
 
-  // Write cycle (§2.2, §2.4): PS set before the strobe (T8 30 ns) and held after it (T9); data
-  // driven before /WR falls, so it is valid long before the latching rising edge (T15 50 ns);
-  // /WR low >= T14; after /WR rises the data is held (T16 120 ns) and the next strobe waits
-  // (T18 120 ns): both covered by the trailing StrobeDelay().
+  // Write cycle (datasheet bus cycles and AC timing): PS set before the strobe (T8 30 ns) and held
+  // after it (T9); data driven before /WR falls, so it is valid long before the latching rising
+  // edge (T15 50 ns); /WR low >= T14; after /WR rises the data is held (T16 120 ns) and the next
+  // strobe waits (T18 120 ns): both covered by the trailing StrobeDelay().
   void WriteByte(uint8_t chip, bool ps_high, uint8_t value) {
     hal_.SetPsPin(ps_high);
     hal_.WriteDataBus(value);

@@ -12,8 +12,9 @@ add_library(gw_link STATIC ${GW_LINK_SOURCES})
 set_target_properties(gw_link PROPERTIES CXX_STANDARD 14 CXX_EXTENSIONS OFF)
 target_compile_options(gw_link PRIVATE -fno-exceptions -fno-rtti)
 
-# Check target (STYLE.md rule 7/20): the same sources, host helpers included, as a freestanding
-# subset on the host. (The ARDUINO-defined variant is compiled by avr-g++ in firmware/.)
+# Check target (the link code must build for the AVR too, docs/link-protocol.md): the same
+# sources, host helpers included, as a freestanding subset on the host. (The ARDUINO-defined
+# variant is compiled by avr-g++ in firmware/.)
 add_library(gw_link_freestanding_check OBJECT ${GW_LINK_SOURCES})
 set_target_properties(gw_link_freestanding_check PROPERTIES CXX_STANDARD 14 CXX_EXTENSIONS OFF)
 target_compile_options(gw_link_freestanding_check PRIVATE

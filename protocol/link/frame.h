@@ -8,7 +8,7 @@
 // Why HDLC-style stuffing and not COBS: the decoder must run one byte at a time from the UART
 // ISR ring with no lookahead, and a flag byte that can never occur inside a frame lets it
 // resynchronise on the very next flag after any corruption or a Mega reset mid-frame (the
-// pw_hdlc model, STYLE.md rule 7). COBS needs the encoder to look ahead up to 254 bytes (an
+// pw_hdlc model). COBS needs the encoder to look ahead up to 254 bytes (an
 // extra buffer) and its overhead advantage (1 byte per 254) does not matter for frames this
 // short. The cost is a worst case of 2x expansion, accounted for in kMaxEncodedFrameSize.
 //

@@ -135,7 +135,7 @@ class OpWriter {
   void WriteCommand(uint8_t command);
   void WriteWords(const uint16_t* words, uint8_t count);
   void WriteWord(uint16_t word) { WriteWords(&word, 1); }
-  /// A 32-bit LM629 value as two words, high word first (reference/lm629.md §2.2).
+  /// A 32-bit LM629 value as two words, high word first (LM629 datasheet host interface).
   void WriteLong(uint32_t value);
   void ReadWords(uint8_t count);
   void ReadStatus();

@@ -1,10 +1,10 @@
 // Big-endian field helpers for link messages (docs/link-protocol.md "Byte order").
 //
-// Every multi-byte link field is big-endian, like the LM629 bus itself (reference/lm629.md
-// §2.2: data words travel high byte first), so an LM629 word is copied to the wire unchanged
+// Every multi-byte link field is big-endian, like the LM629 bus itself (LM629 datasheet:
+// data words travel high byte first), so an LM629 word is copied to the wire unchanged
 // and hex dumps read naturally. Written out byte by byte, never inherited from the host
-// (STYLE.md rule 6). Local to protocol/link because protocol/bytes.h needs <cstdint>, which
-// avr-g++ 5.4 (no libstdc++) does not have.
+// (docs/architecture.md: byte order is explicit). Local to protocol/link because protocol/bytes.h
+// needs <cstdint>, which avr-g++ 5.4 (no libstdc++) does not have.
 #pragma once
 
 #include <stddef.h>
