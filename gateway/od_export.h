@@ -1,7 +1,7 @@
 // The node as tvs-gatewayd builds it, and the documents generated from its dictionary: the
 // CiA 306 EDS (`tvs-gatewayd --print-eds` > docs/tvs-gateway.eds) and the object-dictionary
 // reference (`--print-od-markdown` > docs/object-dictionary.md). One source of truth
-// (DESIGN.md): the daemon and the exporters call the same CreateGatewayNode, and
+// (docs/architecture.md): the daemon and the exporters call the same CreateGatewayNode, and
 // tests/od_docs_test checks the committed copies against freshly generated ones.
 #pragma once
 

@@ -1,7 +1,7 @@
 // Byte-order helpers. CANopen is little-endian (CiA 301 §7.1.3); LM629 data words travel
 // high byte first (LM629 datasheet, "Host interface": "the most significant byte is
 // transferred first"). Byte order is written down here and never inherited from the host
-// (STYLE.md rule 6). Header-only, constexpr, no OS headers.
+// (docs/architecture.md: byte order is explicit). Header-only, constexpr, no OS headers.
 #pragma once
 
 #include <cstdint>

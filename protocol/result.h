@@ -1,6 +1,6 @@
 // Result<T, E>: a value or an error, shaped as a strict subset of C++23 std::expected so the
-// move to it later is a rename (STYLE.md rule 9). No exceptions: value() on an error and
-// error() on a value are programmer errors and abort.
+// move to it later is a rename (docs/architecture.md: errors are values). No exceptions: value() on
+// an error and error() on a value are programmer errors and abort.
 #pragma once
 
 #include <cstdlib>

@@ -1,5 +1,5 @@
-// GoogleMock matchers for Result (STYLE.md rule 17). There is deliberately no IsNotOk():
-// a test asserts the specific error with IsError(E::kSomething).
+// GoogleMock matchers for Result, so a failing test prints the error it got. There is deliberately
+// no IsNotOk(): a test asserts the specific error with IsError(E::kSomething).
 #pragma once
 
 #include <gmock/gmock.h>

@@ -1,12 +1,13 @@
-// The axis seam (DESIGN.md "Never block the CAN side on the serial line"): the CiA 402 drive
-// talks to its LM629 only through this asynchronous interface. It submits whole LM629
+// The axis seam (docs/architecture.md, "Never make the CAN side wait for the serial line"): the CiA
+// 402 drive talks to its LM629 only through this asynchronous interface. It submits whole LM629
 // operations (lm629::BusBatch from lm629/operations.h) and is told later, by a completion
 // callback, what the chip answered; between completions it reads the latest telemetry,
 // which always carries the time it was sampled, so a stale value is never served as fresh.
 //
 // Implementations: SimAxisBackend (gateway/drive/sim_axis_backend.h: sim::SimAxis
 // in-process, stepped by the caller's time) and, later, a backend over the serial link
-// client. No I/O and no clocks here: time comes in as arguments (STYLE.md rule 3).
+// client. No I/O and no clocks here: time comes in as arguments (docs/architecture.md: cores do no
+// I/O).
 #pragma once
 
 #include <cstdint>

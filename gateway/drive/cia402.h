@@ -1,8 +1,8 @@
-// The CiA 402 power state machine (reference/canopen.md §2.1-2.3) as a pure value type:
-// controlword in, transitions (with the standard's numbers) out, statusword composed from
-// the state plus the mode/drive flags the caller supplies. No time, no I/O, no chip: the
-// Drive (gateway/drive/drive.h) turns transitions into LM629 operations and reports back
-// when a stop ramp has finished (OnReactionComplete).
+// The CiA 402 power state machine (CiA 402-2 §6.2: states, controlword, statusword) as a pure value
+// type: controlword in, transitions (with the standard's numbers) out, statusword composed from the
+// state plus the mode/drive flags the caller supplies. No time, no I/O, no chip: the Drive
+// (gateway/drive/drive.h) turns transitions into LM629 operations and reports back when a stop ramp
+// has finished (OnReactionComplete).
 #pragma once
 
 #include <array>
@@ -27,7 +27,7 @@ enum class PowerState : uint8_t {
 std::string_view Describe(PowerState s);
 
 /// Device control commands (CiA 402 §6.3.1), decoded from controlword bits 7, 3, 2, 1, 0
-/// with the Beckhoff SSC masks (reference §2.1).
+/// with the Beckhoff SSC masks (CiA 402 power state table).
 enum class Cia402Command : uint8_t {
   kShutdown,         // 0 x 1 1 0  (cw & 0x87) == 0x06       transitions 2, 6, 8
   kSwitchOn,         // 0 0 1 1 1  (cw & 0x8F) == 0x07       3; in OE: disable operation 5

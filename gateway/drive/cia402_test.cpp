@@ -44,7 +44,7 @@ TEST(Cia402Decode, Controlwords_DecodeToCommands) {
 }
 
 TEST(Cia402Statusword, StateBits_MatchStandardPatternsAndMasks) {
-  // python canopen / maxon mask-value pairs (reference §2.1).
+  // python canopen / maxon mask-value pairs (CiA 402 power state table).
   EXPECT_EQ(StateBits(PowerState::kNotReadyToSwitchOn) & 0x4F, 0x00);
   EXPECT_EQ(StateBits(PowerState::kSwitchOnDisabled) & 0x4F, 0x40);
   EXPECT_EQ(StateBits(PowerState::kReadyToSwitchOn) & 0x6F, 0x21);

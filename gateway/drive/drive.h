@@ -6,7 +6,7 @@
 // and TPDOs are served from the backend's latest telemetry, refused (0x06060000) when that is
 // stale.
 //
-// The statusword reports only what the chip confirmed (DESIGN.md): bit 12 (set-point
+// The statusword reports only what the chip confirmed (docs/architecture.md): bit 12 (set-point
 // acknowledge) once the LTRJ+STT batch completed without command error, bit 10 (target
 // reached) once a later snapshot shows trajectory complete AND the position inside 0x6067
 // for 0x6068 ms.
@@ -40,7 +40,8 @@
 
 namespace tvs::gateway {
 
-/// The one place where LM629-layer errors become SDO abort codes (STYLE.md rule 10).
+/// The one place where LM629-layer errors become SDO abort codes (docs/architecture.md: one mapping
+/// to SDO abort codes).
 ///   kBusyTimeout, kResetFailed, kLinkError, kProtocolError, kNotInitialized -> 0x06060000
 ///   kOutOfRange -> 0x06090031 (value too high: the chip cannot represent it)
 ///   kCommandError -> 0x08000022 (the chip refused it in its present state)
@@ -56,7 +57,7 @@ inline constexpr uint16_t kFaultHeartbeat = 0x8130;        // master heartbeat l
 inline constexpr uint16_t kFaultSoftwareLimit = 0x8612;    // software position limit (0x607D)
 
 // LM629-only objects (docs/cia402.md "Manufacturer objects"). EPOS2 uses 0x2000-0x2300 and
-// EPOS4 0x3000-0x3FFF (reference/canopen.md §3.3-3.5), so 0x2600-0x26FF is free on both.
+// EPOS4 0x3000-0x3FFF (EPOS2 and EPOS4 Firmware Specifications), so 0x2600-0x26FF is free on both.
 inline constexpr uint16_t kObjIntegrationLimit = 0x2610;    // U16 rw, LFIL il
 inline constexpr uint16_t kObjDerivativeSampling = 0x2611;  // U8 rw, LFIL ds code
 inline constexpr uint16_t kObjRawStatus = 0x2620;           // U8 ro, RDSTAT

@@ -417,7 +417,7 @@ TEST(Drive, StatuswordTpdo_EventDriven_SentOnEveryChange) {
   rig.Controlword(0x06);
   rig.Controlword(0x0F);
   rig.Run(milliseconds(5));
-  // python canopen reads the statusword from this TPDO (reference §2.1).
+  // python canopen reads the statusword from this TPDO (its `BaseNode402`).
   EXPECT_THAT(rig.Take(0x181), ::testing::ElementsAre("181#2102", "181#3702"));
 }
 

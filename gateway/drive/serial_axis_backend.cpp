@@ -15,7 +15,7 @@ using lm629::BusOpKind;
 using lm629::Lm629Error;
 using protocol::link::ErrorCode;
 
-// Reset-complete value of the status byte, masked (reference/lm629.md §2.5; as kWaitReset):
+// Reset-complete value of the status byte, masked (LM629 datasheet p14; as kWaitReset):
 // bit 6 (breakpoint, 84h/C4h) and also bit 1 (command error). The device's telemetry stream
 // samples every chip every period, also during this chip's ~1 ms reset window: a sample whose
 // command byte the resetting chip ignored reads data it did not ask for, which latches command
@@ -311,7 +311,7 @@ double SerialAxisHub::SamplePeriodUs() const {
   uint32_t clock = params_.chip_clock_hz;
   if (client_.device_info() && client_.device_info()->chip_clock_hz > 0)
     clock = client_.device_info()->chip_clock_hz;
-  return 2048.0 * 1e6 / static_cast<double>(clock);  // reference/lm629.md: 2048 clocks/sample
+  return 2048.0 * 1e6 / static_cast<double>(clock);  // LM629 datasheet: 2048 clocks/sample
 }
 
 void SerialAxisHub::Wake() {

@@ -17,7 +17,7 @@
 //    kProtocolError.
 //  * A batch with kWaitReset (lm629::MakeResetBatch) cannot go over the link as one
 //    transaction: it is split at the wait. The part before runs, then the status byte is read
-//    with one-op transactions until (s & 0xBD) == 0x84 (reference/lm629.md §2.5; bit 1 masked:
+//    with one-op transactions until (s & 0xBD) == 0x84 (LM629 datasheet p14; bit 1 masked:
 //    see kResetMask in the .cpp), for at most
 //    Params::reset_poll_limit (else kResetFailed), then the rest runs. No other batch of the
 //    same chip starts in between (a later batch waits for the split one to finish). Its final

@@ -8,7 +8,7 @@ namespace tvs::gateway {
 
 namespace {
 // An opcode the datasheet does not define: the chip model latches command error for it
-// (sim/lm629_chip.cpp, reference/lm629.md §15 item 10).
+// (sim/lm629_chip.cpp; docs/simulator.md, UNCERTAIN point 10).
 constexpr uint8_t kUndefinedCommand = 0x3F;
 }  // namespace
 

@@ -17,7 +17,7 @@ include(canopen/node.cmake OPTIONAL)  # appends to GW_CANOPEN_SOURCES / GW_CANOP
 
 add_library(gw_canopen STATIC ${GW_CANOPEN_SOURCES})
 target_link_libraries(gw_canopen PUBLIC gw_protocol)
-# Cores are exception-free (STYLE.md rule 11); the build enforces it.
+# Cores are exception-free (docs/architecture.md, "Errors are values"); the build enforces it.
 target_compile_options(gw_canopen PRIVATE -fno-exceptions)
 
 gw_add_gtest(canopen_test

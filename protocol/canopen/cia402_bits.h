@@ -1,7 +1,6 @@
-// CiA 402 controlword and statusword bits (CiA 402-2 §6.2.1-§6.2.2; reference/canopen.md
-// §2.2-§2.3): one definition for the drive (gateway/drive) and the master (tools/tvsctl).
-// Command VALUES (0x06 shutdown, 0x0F enable operation, ...) are the master's and live in
-// tools/tvsctl; these are single BITS.
+// CiA 402 controlword and statusword bits (CiA 402-2 §6.2.1-§6.2.2): one definition for the drive
+// (gateway/drive) and the master (tools/tvsctl). Command VALUES (0x06 shutdown, 0x0F enable
+// operation, ...) are the master's and live in tools/tvsctl; these are single BITS.
 #pragma once
 
 #include <cstdint>

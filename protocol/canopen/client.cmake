@@ -3,7 +3,7 @@
 # relative to protocol/.
 add_library(gw_canopen_client STATIC canopen/sdo_client.cpp)
 target_link_libraries(gw_canopen_client PUBLIC gw_canopen)
-# Cores are exception-free (STYLE.md rule 11).
+# Cores are exception-free (docs/architecture.md, "Errors are values").
 target_compile_options(gw_canopen_client PRIVATE -fno-exceptions)
 
 gw_add_gtest(sdo_client_test

@@ -7,7 +7,7 @@ if(TARGET gw_canopen)
     canopen/eds_lint.cpp
     canopen/od_markdown.cpp)
   target_link_libraries(gw_canopen_eds PUBLIC gw_canopen)
-  # Cores are exception-free (STYLE.md rule 11).
+  # Cores are exception-free (docs/architecture.md, "Errors are values").
   target_compile_options(gw_canopen_eds PRIVATE -fno-exceptions)
 
   gw_add_gtest(eds_test

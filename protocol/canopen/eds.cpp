@@ -198,7 +198,7 @@ std::string GenerateEds(const EdsDeviceInfo& info,
   w.Section("DeviceInfo");
   w.Key("VendorName", info.vendor_name);
   // python-canopen int(x, 0) raises on an empty value: a missing 0x1018 row leaves the key
-  // out instead of writing "VendorNumber=" (reference/canopen.md §4.2).
+  // out instead of writing "VendorNumber=" (docs/canopen.md, EDS choices).
   auto identity_key = [&](std::string_view key, uint8_t sub) {
     const OdEntry* e = FindRow(table, 0x1018, sub);
     if (e != nullptr && e->type == OdDataType::kUnsigned32)

@@ -1,7 +1,7 @@
 // CiA 306 Electronic Data Sheet (EDS) generator: the EDS is derived from the object-dictionary
-// table (STYLE.md rule 8, DESIGN.md "One source of truth"), never maintained by hand.
+// table (docs/architecture.md: the object dictionary has one source), never maintained by hand.
 //
-// The output is shaped for the two parsers that matter (reference/canopen.md §4.2, checked
+// The output is shaped for the two parsers that matter (docs/canopen.md, EDS choices, checked
 // against python-canopen objectdictionary/eds.py and lely-core src/co/dcf.c +
 // src/util/config_ini.c), and LintEds() (eds_lint.h) checks exactly those rules:
 // - sections in this order: [FileInfo] [DeviceInfo] [DummyUsage] [Comments]
@@ -21,8 +21,8 @@
 //   $NODEID at the start of the value: with `0x600+$NODEID` it would silently read 0x600);
 // - identity ([DeviceInfo] VendorNumber/ProductNumber/RevisionNumber) and NrOfRXPDO/NrOfTXPDO
 //   are taken from the table (0x1018 sub 1..3 defaults; the number of 0x1400-0x15FF and
-//   0x1800-0x19FF objects), so they can never disagree with the objects (§1.8 identity
-//   check of CiA 302 masters);
+//   0x1800-0x19FF objects), so they can never disagree with the objects (the 0x1018
+//   identity check of CiA 302 masters);
 // - LF line endings, a final newline, no trailing blanks. UNCERTAIN: CiA 306 files written by
 //   Windows tools are usually CRLF; python-canopen (universal newlines) and lely
 //   (lex_break) both accept LF, and LF keeps the committed file byte-comparable in git.

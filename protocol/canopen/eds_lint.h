@@ -1,7 +1,7 @@
 // A strict CiA 306 EDS checker: parses the INI text and reports everything that python-canopen
 // (objectdictionary/eds.py: RawConfigParser + import_eds) or lely (src/co/dcf.c +
 // src/util/config_ini.c, used by dcfgen / ros2_canopen) would reject, misread or silently
-// drop (reference/canopen.md §4.2). It accepts what GenerateEds() writes (eds.h), and is
+// drop (docs/canopen.md, EDS choices). It accepts what GenerateEds() writes (eds.h), and is
 // meant for tests of generated files and for checking an EDS from elsewhere.
 //
 // Stricter than either tool where the two disagree, so a file that passes works with both:

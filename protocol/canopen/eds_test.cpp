@@ -121,8 +121,8 @@ EdsDeviceInfo TestInfo() {
                        .comments = kComments};
 }
 
-// The exact EDS for kTable and TestInfo(). Reviewed by hand against reference/canopen.md
-// §4.1/§4.2; LintEds accepts it (eds_lint_test.cpp).
+// The exact EDS for kTable and TestInfo(). Reviewed by hand against CiA 306 and the
+// parser requirements in docs/canopen.md ("EDS choices"); LintEds accepts it (eds_lint_test.cpp).
 constexpr std::string_view kGolden = R"eds([FileInfo]
 FileName=test.eds
 FileVersion=2

@@ -1,6 +1,6 @@
 // CiA 301 emergency: the EMCY frame codec, the error register 0x1001, the pre-defined error
 // field 0x1003 and the EMCY producer with COB-ID 0x1014 and inhibit time 0x1015
-// (reference/canopen.md §1.7). No I/O: frames are returned from Tick().
+// (CiA 301 EMCY). No I/O: frames are returned from Tick().
 #pragma once
 
 #include <array>
@@ -28,7 +28,7 @@ enum ErrorRegisterBit : uint8_t {
   kErrManufacturer = 0x80,  // maxon: "motion error"
 };
 
-/// Error codes this layer raises itself (CiA 301 table 21, reference/canopen.md §2.8).
+/// Error codes this layer raises itself (CiA 301 table 21, CiA 402).
 inline constexpr uint16_t kEmcyErrorReset = 0x0000;     // error reset / no error
 inline constexpr uint16_t kEmcyHeartbeat = 0x8130;      // life guard / heartbeat error
 inline constexpr uint16_t kEmcyPdoLength = 0x8210;      // PDO not processed: length error
@@ -68,7 +68,7 @@ Result<EmcyMessage, EmcyDecodeError> DecodeEmcy(const CanFrame& frame);
 /// is dropped only when the FIFO is full, counted in overflow_count()).
 class EmcyProducer {
  public:
-  static constexpr size_t kHistoryDepth = 5;  // EPOS2/EPOS4 keep 5 entries (ref §1.7)
+  static constexpr size_t kHistoryDepth = 5;  // EPOS2/EPOS4 keep 5 entries (maxon firmware spec)
   static constexpr size_t kQueueCapacity = 16;
   static constexpr uint32_t kCobIdInvalid = 0x80000000u;
 

@@ -1,4 +1,4 @@
-// CiA 301 heartbeat producer (0x1017) and consumer (0x1016) (reference/canopen.md §1.3).
+// CiA 301 heartbeat producer (0x1017) and consumer (0x1016).
 // Time is passed in; nothing here reads a clock.
 #pragma once
 
@@ -74,7 +74,7 @@ struct HeartbeatEvent {
 /// master that boots after this node does not cause a timeout.
 class HeartbeatConsumer {
  public:
-  static constexpr uint8_t kEntries = 2;  // EPOS4 has two entries (reference/canopen.md §1.3)
+  static constexpr uint8_t kEntries = 2;  // EPOS4 has two entries (EPOS4 firmware spec)
 
   /// Writes 0x1016 sub `sub`. Errors: kNoSubIndex (sub not 1..kEntries), kInvalidValue
   /// (reserved bits 31-24 set), kParameterIncompatible (another used entry watches the same

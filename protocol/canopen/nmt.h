@@ -1,5 +1,5 @@
 // CiA 301 network management: the NMT command, boot-up and heartbeat codecs (pure functions),
-// and the NMT slave state machine (reference/canopen.md §1.2). No I/O: the state machine takes
+// and the NMT slave state machine (CiA 301 §7.3.2). No I/O: the state machine takes
 // decoded commands and says what the node has to do; the Node (node.h) performs it.
 #pragma once
 
@@ -105,7 +105,7 @@ struct NmtTransition {
 /// The NMT slave state machine of one node.
 ///
 /// Power-on (Boot) and both resets go initialising -> boot-up message -> pre-operational in
-/// one step (reference/canopen.md §1.2: the node enters pre-operational by itself; 0x1F80
+/// one step (CiA 301: the node enters pre-operational by itself; 0x1F80
 /// auto-start is not implemented). A command for another node id is ignored; a command that
 /// does not change the state (start while operational) still reports a transition with
 /// from == to, so the caller can ignore it or not.

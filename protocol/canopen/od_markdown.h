@@ -1,6 +1,6 @@
 // The object-dictionary reference document (docs/object-dictionary.md), generated from the
-// same table as the EDS (eds.h), so the two never disagree with the code (DESIGN.md "One
-// source of truth for the object dictionary").
+// same table as the EDS (eds.h), so the two never disagree with the code (docs/architecture.md:
+// the object dictionary has one source).
 //
 // Layout: a title, a "generated, do not edit" note naming the command, a legend, then one
 // section per area that has rows (communication 0x1000-0x1FFF, manufacturer 0x2000-0x5FFF,

@@ -1,8 +1,8 @@
 // Object-dictionary entry types: one declarative row per (index, sub-index), the model being
 // CANopenNode's OD_entry_t (301/CO_ODinterface.h) flattened to one row per sub-index
-// (STYLE.md rule 8). The same rows feed the SDO server, the PDO engine and the EDS generator,
-// so everything an EDS needs (CiA 306 §4) is here: names, object type, data type, access,
-// PDO mapping, limits and default value.
+// (docs/architecture.md: the object dictionary has one source). The same rows feed the SDO server,
+// the PDO engine and the EDS generator, so everything an EDS needs (CiA 306 §4) is here: names,
+// object type, data type, access, PDO mapping, limits and default value.
 #pragma once
 
 #include <cstddef>

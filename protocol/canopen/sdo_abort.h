@@ -1,5 +1,5 @@
 // SDO abort codes: the error vocabulary at the CANopen edge (CiA 301 v4.2 §7.2.4.3.17, the
-// complete list; reference/canopen.md §1.4). Internal errors become one of these in exactly
+// complete list, CiA 301 v4.2 table 22). Internal errors become one of these in exactly
 // one mapping function per layer (e.g. ToSdoAbort(Lm629Error) in the drive).
 #pragma once
 

@@ -2,11 +2,11 @@
 // talking to one server on the default COB-IDs 0x600+id (requests) / 0x580+id (responses),
 // with expedited, segmented and block upload and download.
 //
-// Cores do no I/O (STYLE.md rule 3): a transfer is started with StartUpload()/StartDownload(),
-// received frames and the current time are pushed in with OnFrame() and Tick(), request
-// frames leave through the sink given at construction. The outcome is polled with result()
-// (or TakeResult()) once done() is true; an optional completion callback fires at the same
-// moment.
+// Cores do no I/O (docs/architecture.md: cores do no I/O): a transfer is started with
+// StartUpload()/StartDownload(), received frames and the current time are pushed in with OnFrame()
+// and Tick(), request frames leave through the sink given at construction. The outcome is polled
+// with result() (or TakeResult()) once done() is true; an optional completion callback fires at the
+// same moment.
 //
 // Behaviour choices (docs/tvsctl.md "SDO client"):
 // - Downloads of 1..4 bytes are expedited with the size indicated (0x2F/0x2B/0x27/0x23);
@@ -67,7 +67,7 @@ enum class SdoClientState : uint8_t {
 struct SdoClientConfig {
   uint8_t node_id = 1;  // the server's node-ID, 1..127
   /// Time the server may take to answer each request. 1000 ms: the SDO server's own
-  /// default, and above every EPOS answer time reported (peers.md §4: ~15 ms).
+  /// default, and above every EPOS answer time reported (~15 ms, as python canopen users report).
   std::chrono::milliseconds timeout{1000};
 };
 

@@ -1,4 +1,4 @@
-// CiA 301 store / restore parameters (0x1010 / 0x1011, reference/canopen.md §1.8, §3.11):
+// CiA 301 store / restore parameters (0x1010 / 0x1011, CiA 301 §7.5.2.13-14; EPOS behaviour):
 // the signatures, and the byte blob the gateway keeps on disk. The core only serialises and
 // parses; the atomic file write (tmp + fsync + rename) is gateway/ work.
 //

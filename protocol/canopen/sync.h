@@ -1,5 +1,5 @@
 // CiA 301 SYNC consumer: COB-ID 0x1005, counter overflow 0x1019, cycle period 0x1006 for a
-// SYNC timeout (reference/canopen.md §1.6). This node never produces SYNC.
+// SYNC timeout (CiA 301 0x1005-0x1007). This node never produces SYNC.
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // Time as the CANopen cores see it: a monotonic time point passed in by the caller
-// (STYLE.md rule 3). Cores never read a clock; gateway/ passes steady_clock::now(), tests pass
-// a fake `TimePoint{} + milliseconds(n)`.
+// (docs/architecture.md: cores do no I/O). Cores never read a clock; gateway/ passes
+// steady_clock::now(), tests pass a fake `TimePoint{} + milliseconds(n)`.
 #pragma once
 
 #include <chrono>

@@ -494,12 +494,12 @@ std::string DescribeMapEntry(uint32_t entry) {
 // ---- Gains --------------------------------------------------------------------------------
 
 GainLayout DetectGainLayout(uint32_t vendor_id, uint32_t product_code) {
-  constexpr uint32_t kMaxon = 0x000000FB;  // reference §3.1
+  constexpr uint32_t kMaxon = 0x000000FB;  // maxon motor ag vendor-ID
   if (vendor_id != kMaxon) {
     return GainLayout::kTvs;
   }
   switch (product_code >> 16) {
-    case 0x6150:  // EPOS4 (EtherCAT product code, reference §3.1)
+    case 0x6150:  // EPOS4 (EtherCAT product code 0x61500000, maxon ESI)
     case 0x6950:  // EPOS4 Micro 24/5
     case 0x6552:  // another maxon EPOS4 code
       return GainLayout::kEpos4;

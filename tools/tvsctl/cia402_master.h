@@ -1,10 +1,11 @@
-// Master-side CiA 402 / CiA 301 sequences for tvsctl, with no I/O (STYLE.md rule 3): each
-// sequence is a Procedure that, given the bytes its last SDO read returned and the current
-// time, names the next operation (SDO read, SDO write, wait, done, failed). RunProcedure()
+// Master-side CiA 402 / CiA 301 sequences for tvsctl, with no I/O (docs/architecture.md: cores do
+// no I/O): each sequence is a Procedure that, given the bytes its last SDO read returned and the
+// current time, names the next operation (SDO read, SDO write, wait, done, failed). RunProcedure()
 // drives one over an SdoExecutor: tvsctl's main.cpp implements that over SocketCAN with the
 // SdoClient, the unit tests over a scripted drive with a fake clock.
 //
-// Sequences (reference/canopen.md §1.5, §2.1-2.6):
+// Sequences (CiA 301 PDO configuration; CiA 402 power state machine, controlword,
+// statusword and modes):
 // - EnableProcedure: statusword-driven path to Operation enabled (0x06 → 0x07 → 0x0F) or to
 //   Switch on disabled (0x00); refuses a node in Fault (use FaultResetProcedure).
 // - FaultResetProcedure: 0x0000 then 0x0080 (rising edge of bit 7, as python-canopen).
@@ -260,7 +261,7 @@ std::vector<PdoValue> UnpackPdo(std::span<const uint32_t> entries,
 /// "0x60410010" → "0x6041:00 16 bit".
 std::string DescribeMapEntry(uint32_t entry);
 
-/// Position-controller gain objects by device family (reference §3.4-3.5).
+/// Position-controller gain objects by device family (EPOS2 and EPOS4 Firmware Specifications).
 enum class GainLayout : uint8_t {
   kTvs,    // tvs-gatewayd: 0x60FB sub1..3 P/I/D, INTEGER16 0..32767 (LM629 kp/ki/kd)
   kEpos2,  // maxon EPOS2: 0x60FB sub1..3 P/I/D, INTEGER16 0..32767

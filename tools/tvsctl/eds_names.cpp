@@ -77,7 +77,7 @@ struct Section {
 };
 
 std::optional<Section> ParseSectionName(std::string_view s) {
-  // "1018" or "1018sub2" (reference §4.1).
+  // "1018" or "1018sub2" (CiA 306 section names).
   if (s.size() < 4) {
     return std::nullopt;
   }

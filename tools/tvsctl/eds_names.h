@@ -1,4 +1,4 @@
-// Object names from a CiA 306 EDS (reference/canopen.md §4), so tvsctl accepts
+// Object names from a CiA 306 EDS, so tvsctl accepts
 // `sdo read 5 "Producer heartbeat time"` and labels PDO mappings. A small INI reader of its
 // own: eds_lint.cpp's parser is not exposed, and tvsctl needs only names and data types.
 // Pure: text in, table out; the built-in table comes from docs/tvs-gateway.eds, embedded at

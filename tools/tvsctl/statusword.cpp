@@ -6,7 +6,7 @@
 namespace tvs::tvsctl {
 
 Cia402State DecodeState(uint16_t sw) {
-  // Mask/value pairs from reference §2.1 (python-canopen SW_MASK, maxon EPOS_AXIS_STATE).
+  // Mask/value pairs from the CiA 402 state table (python-canopen SW_MASK, maxon EPOS_AXIS_STATE).
   // The 0x6F-masked states are tested first: their patterns are also 0x4F-distinct.
   switch (sw & 0x6F) {
     case 0x21:

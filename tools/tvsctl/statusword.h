@@ -1,4 +1,4 @@
-// CiA 402 statusword (0x6041) decoding for the master side (reference/canopen.md §2.1, §2.3):
+// CiA 402 statusword (0x6041) decoding for the master side (CiA 402-2 §6.2.2):
 // the power state from the mask/value pairs python-canopen and maxon's EPOS4 library use, the
 // named bits, the mode-specific meaning of bits 10, 12 and 13, and mode names (0x6061).
 // Pure functions, no I/O; the exact strings are checked in statusword_test.cpp.
@@ -40,7 +40,7 @@ inline constexpr uint16_t kSwBit12 =
     protocol::canopen::kSwSetPointAck;  // PVM speed 0; HMM attained
 inline constexpr uint16_t kSwBit13 = protocol::canopen::kSwFollowingError;  // HMM homing error
 
-// Controlword values and bits (reference §2.1-2.2).
+// Controlword values and bits (CiA 402-2 §6.2.1).
 inline constexpr uint16_t kCwDisableVoltage = 0x0000;
 inline constexpr uint16_t kCwShutdown = 0x0006;
 inline constexpr uint16_t kCwSwitchOn = 0x0007;
@@ -56,7 +56,7 @@ inline constexpr int8_t kModeProfilePosition = 1;
 inline constexpr int8_t kModeProfileVelocity = 3;
 inline constexpr int8_t kModeHoming = 6;
 
-/// The power state encoded in bits 0-6 (mask 0x4F or 0x6F, reference §2.1 table).
+/// The power state encoded in bits 0-6 (mask 0x4F or 0x6F, CiA 402 state table).
 Cia402State DecodeState(uint16_t statusword);
 /// "Switch on disabled", "Operation enabled", ... (CiA 402 names).
 std::string_view StateName(Cia402State state);
@@ -72,7 +72,7 @@ std::string DescribeBits(uint16_t statusword, int8_t mode);
 /// One line: `0x0237 Operation enabled [ready-to-switch-on switched-on ...]`.
 std::string DescribeStatusword(uint16_t statusword, int8_t mode);
 
-/// Homing status from bits 13, 12, 10 (mask 0x3400, reference §2.3 / python-canopen p402).
+/// Homing status from bits 13, 12, 10 (mask 0x3400, CiA 402 homing / python-canopen p402).
 enum class HomingStatus : uint8_t {
   kInProgress,       // 0x0000
   kInterrupted,      // 0x0400: halted or not started

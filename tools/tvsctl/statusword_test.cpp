@@ -6,7 +6,7 @@ namespace tvs::tvsctl {
 namespace {
 
 TEST(Statusword, DecodeState_EposCodes_GiveCia402States) {
-  // Typical EPOS2 words (reference §2.1 table) and EPOS4 target reached 0x0437.
+  // Typical EPOS2 words (CiA 402 state table) and EPOS4 target reached 0x0437.
   EXPECT_EQ(DecodeState(0x0000), Cia402State::kNotReadyToSwitchOn);
   EXPECT_EQ(DecodeState(0x0140), Cia402State::kSwitchOnDisabled);
   EXPECT_EQ(DecodeState(0x0121), Cia402State::kReadyToSwitchOn);
