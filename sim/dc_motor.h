@@ -1,6 +1,7 @@
 // Brushed DC motor with rigidly coupled load (the TVS mirror), integrated with the exact
-// zero-order-hold discretisation of its linear state-space model (reference/plant.md §6.2).
-// Shaped like moteus' fw/test/spmsm_motor_simulator.h: Params / State / Step (STYLE.md rule 13).
+// zero-order-hold discretisation of its linear state-space model (docs/simulator.md "Equations").
+// Shaped like moteus' fw/test/spmsm_motor_simulator.h: Params / State / Step (docs/architecture.md:
+// the simulator implements the hardware's seams).
 #pragma once
 
 #include <Eigen/Dense>
@@ -11,19 +12,20 @@ namespace tvs::sim {
 
 class DcMotor {
  public:
-  /// Defaults: maxon DCX 22 L, graphite brushes, 45.2 mNm/A winding ("Set A" of
-  /// reference/plant.md §1.2) plus the assumed mirror + hub inertia of §1.5.
+  /// Defaults: maxon DCX 22 L, graphite brushes, 45.2 mNm/A winding ("Set A";
+  /// source tags S1-S4: docs/simulator.md "Sources") plus an assumed 2 g·cm² mirror + hub.
   struct Params {
     double resistance_Ohm = 7.39;              // terminal resistance R [src S3; S4 has 7.25]
     double inductance_H = 7.46e-4;             // terminal inductance L, 0.746 mH [src S3]
     double torque_constant_Nm_per_A = 0.0452;  // kt, 45.2 mNm/A [src S1-S4]
     // ke = 1/kn with kn = 211 rpm/V [src S1]: 60 / (2π·211) = 0.045257 V·s/rad.
     double back_emf_constant_V_s_per_rad = 0.045257;
-    // Rotor 8.85 g·cm² [src S2, S3] + mirror/hub 2 g·cm² [assumed, §1.5] = 10.85 g·cm².
+    // Rotor 8.85 g·cm² [src S2, S3] + mirror/hub 2 g·cm² [assumed] = 10.85 g·cm².
     double inertia_kg_m2 = 1.085e-6;
-    // Linear (viscous) bearing/brush damping b ≈ 5e-7 N·m·s/rad [derived, §5.3]. It lives
-    // here, in the linear model, because the ZOH treats it exactly; the nonlinear friction
-    // (Coulomb, Stribeck, stiction) is sim::Friction's and enters as load torque.
+    // Linear (viscous) bearing/brush damping b ≈ 5e-7 N·m·s/rad [derived from S1's no-load current
+    // against speed]. It lives here, in the linear model, because the ZOH treats it exactly; the
+    // nonlinear friction (Coulomb, Stribeck, stiction) is sim::Friction's and enters as load
+    // torque.
     double viscous_Nm_s_per_rad = 5.0e-7;
 
     friend bool operator==(const Params&, const Params&) = default;
@@ -110,7 +112,7 @@ class DcMotor {
   double VoltageToReachCurrent(double dt_s, double target_current_A, double load_Nm);
 
   /// Advances dt_s with the shaft held still (stiction): only the current moves,
-  /// i⁺ = i·a + (v/R')·(1 − a), a = exp(−dt·R'/L), R' = R + series_Ohm (exact, plant.md §5.2);
+  /// i⁺ = i·a + (v/R')·(1 − a), a = exp(−dt·R'/L), R' = R + series_Ohm (exact);
   /// ω = 0, θ unchanged.
   void StepLocked(double dt_s, double source_V, double series_Ohm = 0.0);
 

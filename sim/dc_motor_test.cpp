@@ -8,7 +8,7 @@
 namespace tvs::sim {
 namespace {
 
-constexpr double kSample_s = 256e-6;  // LM629 sample at 8 MHz (plant.md §4.1)
+constexpr double kSample_s = 256e-6;  // LM629 sample at 8 MHz (LM629 datasheet Table 1)
 
 // Analytic response of the 2-state (i, ω) part to a voltage step V from rest, with the shaft
 // free and no load: ω(t) = K·[1/(λ1λ2) + e^(λ1 t)/(λ1(λ1−λ2)) + e^(λ2 t)/(λ2(λ2−λ1))],
@@ -83,7 +83,7 @@ TEST(DcMotor, FreeShaft_VoltageStep_MatchesAnalyticSolution) {
 }
 
 TEST(DcMotor, FreeShaft_Eigenvalues_MatchPlantNote) {
-  // plant.md §6.1: Set A with J = 10.85 g·cm² has poles at −9643 and −263 s⁻¹.
+  // docs/simulator.md "Numerical checks": Set A, J = 10.85 g·cm², poles −9643 and −263 s⁻¹.
   const Analytic exact(DcMotor::Params{}, 1.0);
   EXPECT_NEAR(exact.l2, -9643, 10);
   EXPECT_NEAR(exact.l1, -263, 1);
@@ -128,7 +128,7 @@ TEST(DcMotor, SubStepping_OneVersusEightSteps_AgreeToRoundOff) {
   DcMotor one;
   DcMotor eight;
   for (int k = 0; k < 40; ++k) {
-    const double v = k < 20 ? 10.0 : -10.0;  // plant.md §6.4's reversal test
+    const double v = k < 20 ? 10.0 : -10.0;  // a full-voltage reversal test
     one.Step(kSample_s, v, 1e-4);
     for (int j = 0; j < 8; ++j) {
       eight.Step(kSample_s / 8, v, 1e-4);

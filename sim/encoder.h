@@ -1,5 +1,5 @@
 // Incremental quadrature encoder with index: maxon ENX 16 EASY, 1024 lines → 4096 counts/rev
-// with ×4 decoding (reference/plant.md §1.4).
+// with ×4 decoding (maxon ENX 16 EASY data, S2 and S4 in docs/simulator.md "Sources").
 #pragma once
 
 #include <cstdint>

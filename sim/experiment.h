@@ -1,7 +1,7 @@
-// The paper's experiment (reference/plant.md §2, DESIGN.md): 5 runs each of 1°, 5°, 15°, 90°
-// and 360° moves of the simulated TVS axis, (a) as the P-controller step-response baseline and
-// (b) along the LM629's trapezoidal velocity profile with the PI filter of the paper's
-// Table 2. Each move runs on a fresh SimAxis from rest at 0 through the real host driver
+// The paper's experiment (the TVS paper, docs/architecture.md "The axis"): 5 runs each of 1°, 5°,
+// 15°, 90° and 360° moves of the simulated TVS axis, (a) as the P-controller step-response baseline
+// and (b) along the LM629's trapezoidal velocity profile with the PI filter of the paper's Table 2.
+// Each move runs on a fresh SimAxis from rest at 0 through the real host driver
 // (lm629::Lm629Driver) over the axis port, exactly as the firmware would drive it.
 //
 // Definitions (docs/simulator.md "The paper's experiment"; used everywhere):
@@ -33,24 +33,25 @@ enum class MoveMode : uint8_t {
 };
 const char* MoveModeName(MoveMode mode);  // "step", "trajectory"
 
-// The paper's own figures (reference/plant.md §2, DESIGN.md "What it is"). UNCERTAIN there:
+// The paper's own figures (the TVS paper; docs/architecture.md "The axis"). UNCERTAIN:
 // they come from the brief, the paper's tables could not be read; only these maxima are known.
 inline constexpr double kPaperStepMaxErrorPct = 11.10;      // P-controller step, ≤ 11.10 %
 inline constexpr double kPaperStepMaxTimeMs = 100.0;        // P-controller step, ≤ 100 ms
 inline constexpr double kPaperTrajectoryMaxErrorPct = 0.1;  // trapezoid, ≤ 0.1 % (1 count)
 inline constexpr double kPaperTrajectoryMaxTimeMs = 44.0;   // trapezoid, ≤ 44 ms for 360°
-// The paper's Table 2 profile (reference/plant.md §2, §7), taken literally in SI units.
+// The paper's Table 2 profile (the TVS paper), taken literally in SI units.
 inline constexpr double kPaperAccelerationRevPerS2 = 26.0;
 inline constexpr double kPaperVelocityRevPerS = 27.0;
-// A physically consistent acceleration (plant.md §7.1): a 360° move capped at 27 rev/s in
-// ≤ 44 ms needs a ≥ 27 / (0.044 − 1/27) = 3,878 rev/s²; rounded up. The motor can give
-// 4,500-11,000 rev/s² at 10 V (plant.md §7.2).
+// A physically consistent acceleration (docs/simulator.md "Protocol"): a 360° move capped at 27
+// rev/s in ≤ 44 ms needs a ≥ 27 / (0.044 − 1/27) = 3,878 rev/s²; rounded up. The motor can give
+// 4,500-11,000 rev/s² at 10 V (Set A: kt·I_stall / J).
 inline constexpr double kConsistentAccelerationRevPerS2 = 3900.0;
 
 struct ExperimentConfig {
   PlantParams plant;  // the axis; friction_spread/friction_seed are set per run (below)
   // Per-run friction variation: T_C, T_S and b × (1 + spread·u), u ∈ [−1, 1). UNCERTAIN: no
-  // source gives a run-to-run spread; ±20 % is within plant.md §5.3's ranges for T_C.
+  // source gives a run-to-run spread; ±20 % is within the T_C range of docs/simulator.md
+  // "Parameters".
   double friction_spread = 0.2;
   int runs = 5;
   std::vector<double> moves_deg = {1.0, 5.0, 15.0, 90.0, 360.0};

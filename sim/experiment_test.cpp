@@ -80,7 +80,7 @@ TEST(Experiment, TrajectoryMove_OneDegree_EndsExactlyOnTarget) {
 }
 
 // The P controller's LM629 dead zone is 256/kp = 6.4 counts: a step stops wherever the
-// error first falls inside it, so it misses the target (plant.md §4.2).
+// error first falls inside it, so it misses the target (±256/kp counts, docs/simulator.md).
 TEST(Experiment, StepMove_OneDegree_StopsShortInsideDeadZone) {
   ExperimentConfig config;
   auto r = RunMove(config, MoveMode::kStep, 1.0, 0);

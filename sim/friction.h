@@ -1,5 +1,5 @@
 // Coulomb + Stribeck friction with true stiction for a fixed step: the Karnopp stick/slip
-// model of reference/plant.md §5.2 (its recommended option). The viscous term b·ω is part of
+// model (docs/simulator.md "Modelling choices and why"). The viscous term b·ω is part of
 // the motor's linear model (DcMotor::Params::viscous_Nm_s_per_rad), where the ZOH is exact.
 //
 // Why Karnopp: the plain map sgn(ω)·T(ω) chatters around ω = 0 at a fixed step and cannot hold
@@ -15,17 +15,17 @@ namespace tvs::sim {
 class Friction {
  public:
   struct Params {
-    // Coulomb (kinetic) torque T_C [derived, plant.md §5.3: intercept of kt·I0 against ω,
+    // Coulomb (kinetic) torque T_C [derived: intercept of kt·I0 against ω,
     // 0.19 mNm; maxon's M_VA 0.25 mNm ± 33 %]. 0.2 mNm chosen.
     double coulomb_Nm = 2.0e-4;
-    // Static (breakaway) torque T_S. [assumed] 1.5 × T_C (plant.md §5.3 gives 1.2-2 ×).
+    // Static (breakaway) torque T_S. [assumed] 1.5 × T_C (brush motors show 1.2-2 ×).
     double static_Nm = 3.0e-4;
-    // Stribeck velocity ω_s. [assumed] in plant.md's 0.05-1 rad/s range for brush friction.
+    // Stribeck velocity ω_s. [assumed] in the 0.05-1 rad/s range usual for brush friction.
     double stribeck_speed_rad_per_s = 0.2;
-    // Stribeck shape exponent δ: 2 = Gaussian, 1 = Tustin (plant.md §5.1).
+    // Stribeck shape exponent δ: 2 = Gaussian, 1 = Tustin (Virgala 2013).
     double stribeck_exponent = 2.0;
     // Karnopp stick band ±Δω. It must exceed the speed one sub-step of static torque can
-    // change, T_S·h/J = 3e-4 · 32e-6 / 1.085e-6 ≈ 0.009 rad/s (plant.md §5.2), or a stopping
+    // change, T_S·h/J = 3e-4 · 32e-6 / 1.085e-6 ≈ 0.009 rad/s (for h = 32 µs), or a stopping
     // shaft can jump over the band. 0.02 rad/s ≈ 2.2 × that; it is 0.003 rev/s, far below
     // any speed the LM629 commands (1 count/sample = 0.95 rev/s).
     double stick_band_rad_per_s = 0.02;

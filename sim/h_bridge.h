@@ -1,16 +1,16 @@
 // ST L298(N) full bridge driven by the LM629's sign/magnitude PWM, as an averaged model:
-// the terminal voltage averaged over one PWM period (reference/plant.md §3).
+// the terminal voltage averaged over one PWM period (ST L298 datasheet).
 //
-// Modelling choice (plant.md §3.2, §6.3 option a): the plant's sub-step is one PWM period
-// (32 µs at the assumed 31.25 kHz, 8 per 256 µs sample), and each sub-step gets the
+// Modelling choice (docs/simulator.md "Modelling choices and why"): the plant's sub-step is one PWM
+// period (32 µs at the assumed 31.25 kHz, 8 per 256 µs sample), and each sub-step gets the
 // period-average voltage D·v_on + (1 − D)·v_off. Why averaged and not switch-level: for the
 // DCX 22 L Set A winding (L = 0.746 mH) the current ripple at 31 kHz is about 0.13 A
-// peak-to-peak (plant.md §3.2) and it averages out in the torque; position work needs the mean.
+// peak-to-peak and it averages out in the torque; position work needs the mean.
 // A switch-level model is needed only for low-inductance windings or fast-decay discontinuous
 // conduction, neither of which this model claims to cover.
 //
-// UNCERTAIN (plant.md §3.2, §8.2): how the TVS wires the L298. Chosen here: PWM on the IN pins
-// with EN high ("slow decay"): in the off-time both sink transistors conduct and short the
+// UNCERTAIN (no TVS schematic was found): how the TVS wires the L298. Chosen here: PWM on the IN
+// pins with EN high ("slow decay"): in the off-time both sink transistors conduct and short the
 // motor through about drop_slope_Ohm. The EN-chopping wiring (fast decay through the
 // freewheel diodes, discontinuous conduction) is NOT modelled for PWM.
 #pragma once
@@ -30,16 +30,17 @@ struct PwmInput {
 class HBridge {
  public:
   struct Params {
-    double supply_V = 12.0;  // Vs. UNCERTAIN: the brief's 12 V, not confirmed (plant.md §2)
+    double supply_V = 12.0;  // Vs. UNCERTAIN: the brief's 12 V, not confirmed by the TVS paper
     // Source + sink saturation as one piecewise-linear drop V0 + Rb·|i|, fitted through the
-    // datasheet's typical totals 2.55 V at 1 A and 3.7 V at 2 A (plant.md §3.2, derived).
+    // datasheet's typical totals 2.55 V at 1 A and 3.7 V at 2 A (ST L298 datasheet; fit derived).
     double drop_offset_V = 1.4;
     double drop_slope_Ohm = 1.15;
-    // Forward voltage of each external freewheel diode (the L298 has none inside, plant.md
-    // §3.1). [assumed] 1.0 V for a fast-recovery silicon diode at about 1 A.
+    // Forward voltage of each external freewheel diode (the L298 has none inside, ST
+    // L298 datasheet). [assumed] 1.0 V for a fast-recovery silicon diode at about 1 A.
     double diode_forward_V = 1.0;
     // Magnitude that means 100 % duty. The LM629 outputs sign + 7-bit magnitude, 1 level =
-    // 1/128 of full duty (plant.md §4.2), so 127 gives 127/128; larger values clamp to 100 %.
+    // 1/128 of full duty (LM629 sign + 7-bit magnitude), so 127 gives 127/128; larger values clamp
+    // to 100 %.
     int pwm_levels = 128;
 
     friend bool operator==(const Params&, const Params&) = default;

@@ -29,7 +29,8 @@ TEST(HBridge, FullDuty_NoCurrent_IsSupplyMinusOffset) {
 }
 
 TEST(HBridge, FullDuty_DropMatchesDatasheetTypicalAt1And2Amps) {
-  // ST L298 typical total saturation drop: 2.55 V at 1 A, 3.7 V at 2 A (plant.md §3.2).
+  // ST L298 typical total saturation drop: 2.55 V at 1 A, 3.7 V at 2 A (ST L298 datasheet, fit in
+  // docs/simulator.md).
   const HBridge bridge;
   EXPECT_NEAR(Terminal(bridge, Drive(false, 128), 1.0, 0.0), 12.0 - 2.55, 1e-12);
   EXPECT_NEAR(Terminal(bridge, Drive(false, 128), 2.0, 0.0), 12.0 - 3.7, 1e-12);

@@ -9,7 +9,8 @@ target_link_libraries(gw_sim_arduino PUBLIC gw_firmware_core gw_sim_axis gw_link
 target_compile_options(gw_sim_arduino PRIVATE -fno-exceptions)
 
 # The pty shell: posix_openpt, timerfd, signalfd, poll. CLI11 parses the options (exceptions are
-# allowed there: before the loop starts, STYLE.md rule 11); toml++ comes with gw_sim_plant.
+# allowed there: before the loop starts; docs/architecture.md, "Errors are values"); toml++ comes
+# with gw_sim_plant.
 find_package(CLI11 REQUIRED)
 add_library(gw_sim_pty STATIC pty_mode.cpp)
 target_link_libraries(gw_sim_pty PUBLIC gw_sim_arduino PRIVATE CLI11::CLI11)

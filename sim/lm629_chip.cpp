@@ -63,16 +63,16 @@ int32_t Lm629Chip::CurrentRealPosition() const { return WrapSub(encoder_.counts,
   real_velocity_ = static_cast<int16_t>(
       std::clamp<int32_t>(WrapSub(real, real_position_), INT16_MIN, INT16_MAX));
   real_position_ = real;
-  // UNCERTAIN (§15 item 5): wrap-around is flagged when the real position leaves the valid
-  // range ±2^30 (edge-triggered; it re-arms when the position comes back inside).
+  // UNCERTAIN (docs/simulator.md point 5): wrap-around is flagged when the real position leaves the
+  // valid range ±2^30 (edge-triggered; it re-arms when the position comes back inside).
   const bool in_range = real >= lm629::kMinPositionCounts && real <= lm629::kMaxPositionCounts;
   if (!in_range && real_in_range_)
     flags_ |= lm629::kStatusWrapAround;
   real_in_range_ = in_range;
 
   if (motor_off_) {
-    // UNCERTAIN (§15 item 6): while off, the desired position follows the real one and
-    // the integrator is held at 0, so STT turns the motor back on without a jump.
+    // UNCERTAIN (docs/simulator.md point 6): while off, the desired position follows the real one
+    // and the integrator is held at 0, so STT turns the motor back on without a jump.
     trajectory_.HoldAt(real);
     filter_.Step(real, real);  // still performs a pending UDF transfer
     filter_.ClearHistory();
@@ -87,8 +87,8 @@ int32_t Lm629Chip::CurrentRealPosition() const { return WrapSub(encoder_.counts,
   if (!was_on_target && trajectory_.on_target())
     flags_ |= lm629::kStatusTrajectoryComplete;
 
-  // UNCERTAIN (§15 item 5): the breakpoint compares against the desired position and fires
-  // once when the desired position reaches or crosses it.
+  // UNCERTAIN (docs/simulator.md point 5): the breakpoint compares against the desired position and
+  // fires once when the desired position reaches or crosses it.
   if (breakpoint_armed_) {
     const bool reached = desired == breakpoint_ ||
                          (desired_before < breakpoint_ && desired > breakpoint_) ||
@@ -157,7 +157,7 @@ void Lm629Chip::BeginReset() {
   busy_until_clock_ = clock_;
 }
 
-// Datasheet p14 (RESET) and reference/lm629.md §2.5. UNCERTAIN extras (§15 item 9): the
+// Datasheet p14 (RESET). UNCERTAIN extras (docs/simulator.md, UNCERTAIN point 9): the
 // error threshold becomes 7FFFh (as if LPEI 7FFFh) and ds = 0.
 void Lm629Chip::ApplyResetState() {
   AbandonCommand();
@@ -193,7 +193,7 @@ void Lm629Chip::TurnMotorOff() {
 
 uint8_t Lm629Chip::ReadStatusByte() const {
   if (resetting_)
-    return 0x00;  // reads 00h right after RST (reference/lm629.md §2.5)
+    return 0x00;  // reads 00h right after RST (LM629 datasheet p14)
   return static_cast<uint8_t>((motor_off_ ? lm629::kStatusMotorOff : 0) | flags_ |
                               (busy() ? lm629::kStatusBusy : 0));
 }
@@ -247,7 +247,7 @@ void Lm629Chip::ExecuteCommand(uint8_t code) {
   command_ = code;
   SetBusy();
   if (!IsDefinedCommand(code)) {
-    CommandError();  // UNCERTAIN (§15 item 10): undefined codes raise command error
+    CommandError();  // UNCERTAIN (docs/simulator.md point 10): undefined codes raise command error
     return;
   }
   auto read = [this](uint16_t w0, uint16_t w1, int words) {
@@ -279,7 +279,7 @@ void Lm629Chip::ExecuteCommand(uint8_t code) {
           TurnMotorOff();
           break;
         case Lm629Trajectory::StartResult::kStarted:
-          motor_off_ = false;  // UNCERTAIN (§15 item 6): STT turns the motor back on
+          motor_off_ = false;  // UNCERTAIN (docs/simulator.md point 6): STT turns the motor back on
           break;
       }
       return;
@@ -451,7 +451,7 @@ void Lm629Chip::ProcessWord(uint16_t word) {
       break;
     case Slot::kBreakpointLow: {
       const auto value = static_cast<int32_t>(lm629::WordsToLong(high_word_, word));
-      // SBPR: relative to the current commanded target position (MEN; reference §3.1).
+      // SBPR: relative to the current commanded target position (MEN lm628.h; datasheet SBPR).
       breakpoint_ = command_ == lm629::CommandCode(Lm629Command::kSetBreakpointRelative)
                         ? static_cast<int32_t>(static_cast<uint32_t>(value) +
                                                static_cast<uint32_t>(trajectory_.target_position()))

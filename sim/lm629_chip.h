@@ -1,20 +1,21 @@
 // sim::Lm629Chip: a byte-level model of the LM629 precision motion controller, seen from
-// its host port (reference/lm629.md; datasheet SNVS781C). It implements lm629::Lm629Port,
-// so the host driver runs against it unchanged (STYLE.md rule 13).
+// its host port (TI datasheet SNVS781C). It implements lm629::Lm629Port,
+// so the host driver runs against it unchanged (docs/architecture.md: the simulator implements the
+// hardware's seams).
 //
 // Time is an input: the chip's clock advances only in Advance(ns) and Step() (and, if
 // Params::port_access_ns > 0, by that much on each port access, which the caller opts into
 // to model the host's bus-cycle time so a busy-polling driver sees busy clear). One sample
 // period is 2048 clocks: 256 µs at 8 MHz, 341.33 µs at 6 MHz (datasheet Table 1).
 //
-// Each sample (reference/lm629.md §14): real position from the encoder input (and index
-// capture), trajectory step, breakpoint check, PID filter, excessive-error check, output.
+// Each sample (docs/simulator.md "One sample, in order"): real position from the encoder input (and
+// index capture), trajectory step, breakpoint check, PID filter, excessive-error check, output.
 // Per-sample work is allocation-free.
 //
 // The plant interface is two plain structs (sim/lm629_io.h): SetEncoder() before a sample,
 // output() after it.
 //
-// Every UNCERTAIN point of reference/lm629.md §15 that the chip decides is listed, with the
+// Every point the datasheet leaves UNCERTAIN that the chip decides is listed, with the
 // test that pins it, in docs/simulator.md "The LM629 chip model".
 #pragma once
 
@@ -34,7 +35,7 @@ class Lm629Chip final : public lm629::Lm629Port {
     /// Input clock: 8 MHz (-8 parts) or 6 MHz (-6 parts), datasheet p3.
     int64_t clock_hz = 8'000'000;
     /// Busy time after a command byte and after each data word: "typically 15-25 µs,
-    /// never more than 100 µs" (reference/lm629.md §2.3). 20 µs = 160 clocks at 8 MHz.
+    /// never more than 100 µs" (datasheet busy bit). 20 µs = 160 clocks at 8 MHz.
     int64_t busy_ns = 20'000;
     /// Reset duration (RESET command or RST pin): datasheet "< 1.5 ms". The status byte
     /// reads 00h during it and 84h afterwards.

@@ -1,5 +1,5 @@
 // The real host driver (lm629::Lm629Driver) against the chip model: the two sides were
-// written independently from reference/lm629.md, so this checks that they agree.
+// written independently from the LM629 datasheet, so this checks that they agree.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 

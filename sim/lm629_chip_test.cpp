@@ -19,7 +19,7 @@ constexpr int64_t kResetNs = 1'000'000;
 constexpr int64_t kBusyNs = 20'000;
 
 // A host on the chip's byte-level port, written like every driver surveyed
-// (reference/lm629.md §2.3): busy check before each command and each word, word = high
+// (datasheet busy bit): busy check before each command and each word, word = high
 // byte then low byte with no poll in between. Polling costs 1 µs of chip time per read.
 class Host {
  public:

@@ -1,4 +1,4 @@
-// The LM629 PID filter as the datasheet describes it (reference/lm629.md §8; datasheet p12
+// The LM629 PID filter as the datasheet describes it (datasheet p12
 // "PID implementation"): a pure integer model, one Step() per sample period.
 //
 //   e      = sat16(desired − real)                         16-bit error, saturated
@@ -9,7 +9,7 @@
 //   u      = sat16(P + I + D)                              16-bit output sum
 //   PWM    = sign(u), min(|u| >> 8, 127)                   top 8 bits, sign/magnitude
 //
-// UNCERTAIN choices (reference/lm629.md §15 item 2; docs/simulator.md has the table):
+// UNCERTAIN choices (docs/simulator.md, UNCERTAIN point 2, has the table):
 //  * Products and the sum saturate at 16 bits instead of keeping the wrapped "bottom 16
 //    bits": wrapping would reverse the drive for large errors (kp=100, e=400 -> 40000).
 //  * The datasheet's "top 16 bits, shifted right eight positions, times ki" is read as one

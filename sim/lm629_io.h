@@ -20,9 +20,9 @@ struct Lm629EncoderInput {
 };
 
 /// The LM629's sign/magnitude PWM outputs (datasheet "8-bit sign-magnitude PWM";
-/// reference/lm629.md §9.2, plant.md §4.3).
+/// TI E2E answers: sign plus 7-bit magnitude).
 ///
-/// UNCERTAIN (reference/lm629.md §15 item 1), chosen here and in docs/simulator.md:
+/// UNCERTAIN (docs/simulator.md, UNCERTAIN point 1), chosen here and in docs/simulator.md:
 ///  * magnitude is 0..127 and the duty cycle is magnitude / 128 (kPwmFullScale), one PWM
 ///    period is kPwmPeriodClocks = 256 clocks (31.25 kHz at 8 MHz), one step = 2 clocks;
 ///  * `negative` is the sign pin (true = reverse drive); the H-bridge model decides which
@@ -43,6 +43,6 @@ struct Lm629MotorOutput {
 
 inline constexpr int kPwmFullScale = 128;     // duty = magnitude / 128
 inline constexpr int kPwmMaxMagnitude = 127;  // 7-bit magnitude
-inline constexpr int kPwmPeriodClocks = 256;  // UNCERTAIN recollection (reference §9.2)
+inline constexpr int kPwmPeriodClocks = 256;  // UNCERTAIN: not in the datasheet text read
 
 }  // namespace tvs::sim

@@ -2,7 +2,8 @@
 //   lm629-sim experiment [options]   the paper's experiment offline (sim/experiment.h)
 //   lm629-sim [pty] [OPTIONS]        the simulated axis on a pseudo-terminal (default mode)
 // Exceptions are allowed here only (CLI11 parsing, before any simulation runs): main catches
-// everything and exits with a message (STYLE.md rule 11).
+// everything and exits with a message (docs/architecture.md: nothing called from the CAN loop
+// throws).
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
@@ -81,7 +82,7 @@ void PrintTable3(const Series& s) {
                 r.settled ? "yes" : "NO");
   }
   std::printf(
-      "(the paper's per-move Table 3 values could not be read, reference/plant.md §2; its "
+      "(the paper's per-move Table 3 values could not be read; its "
       "maxima are in Table 4 below)\n");
 }
 
@@ -109,7 +110,7 @@ void PrintTable4(const std::vector<Series>& all) {
                 sum.moves);
   }
   std::printf(
-      "(paper: reference/plant.md §2 and DESIGN.md; UNCERTAIN there, from the brief. "
+      "(paper: the TVS paper; UNCERTAIN, from the brief. "
       "Positioning time: STT to the last entry into Nm +-1 count, docs/simulator.md)\n");
 }
 

@@ -1,5 +1,5 @@
 // The LM629 trajectory (profile) generator: a pure fixed-point model that steps once per
-// sample period (reference/lm629.md §6, §7, §10; datasheet p10, p19-21).
+// sample period (datasheet p10, p19-21).
 //
 // Units are the chip's own: positions in quadrature counts, velocity in 16.16 counts/sample,
 // acceleration in 16.16 counts/sample². The generator keeps the desired position with a
@@ -10,7 +10,7 @@
 // (Start()) transfers what was loaded since the last STT into the working registers.
 // Nothing here reads a clock: the chip calls Step() once per sample.
 //
-// UNCERTAIN choices (reference/lm629.md §15 items 3 and 4; docs/simulator.md has the table):
+// UNCERTAIN choices (docs/simulator.md, UNCERTAIN points 3 and 4, has the table):
 //  * Profile shape: time-optimal in discrete time. Each sample the speed toward the target
 //    becomes min(speed + a, vmax, Vstop(r)), where Vstop(r) is the largest speed s from which
 //    moving s, s-a, s-2a, ... (never below 0) covers at most the remaining distance r. This

@@ -300,7 +300,7 @@ void Plant::SubStep(const PwmInput& pwm, PlantOutput& out) {
         motor_.StepWith(sub_0_, source_V, load_Nm);
         zero_current = true;
       }
-      // Friction stops a shaft, it never turns it round (Karnopp, plant.md §5.2). A real
+      // Friction stops a shaft, it never turns it round (Karnopp). A real
       // reversal by drive torque resumes from ω = 0 in the next sub-step (32 µs later).
       if ((w0 > 0.0 && x(1) < 0.0) || (w0 < 0.0 && x(1) > 0.0)) {
         x(1) = 0.0;

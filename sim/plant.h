@@ -1,6 +1,6 @@
 // The simulated axis below the LM629: L298 bridge → DC motor + mirror (with friction) →
 // encoder. Each LM629 sample (256 µs) the chip model calls Step() with its PWM output and
-// reads back the encoder count and any index event (reference/plant.md §6.3).
+// reads back the encoder count and any index event (docs/simulator.md "The plant model").
 #pragma once
 
 #include <algorithm>
@@ -53,7 +53,7 @@ class Plant {
   }
 
   /// External load torque [N·m] on the shaft, positive opposes positive motion (0 by default:
-  /// the mirror's windage is negligible, plant.md §5.3).
+  /// the mirror's windage is negligible).
   void set_load_Nm(double load_Nm) { load_Nm_ = load_Nm; }
 
   // True state, for plots and checks.

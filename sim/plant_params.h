@@ -1,5 +1,6 @@
 // Every parameter of the simulated axis in one struct, with the maxon DCX 22 L "Set A" axis of
-// reference/plant.md as default, and its loader from TOML (sim/dcx22l.toml holds the defaults).
+// docs/simulator.md "Parameters" as default, and its loader from TOML (sim/dcx22l.toml holds the
+// defaults).
 #pragma once
 
 #include <cstdint>
@@ -22,7 +23,7 @@ struct PlantParams {
 
   // [simulation]
   // Sub-steps per Plant::Step. 8 makes one sub-step = one PWM period (32 µs at the assumed
-  // 31.25 kHz, plant.md §4.3) for the 256 µs LM629 sample: the averaged bridge is defined per
+  // 31.25 kHz, UNCERTAIN) for the 256 µs LM629 sample: the averaged bridge is defined per
   // PWM period, and 32 µs is a third of τe ≈ 0.1 ms, so the current-dependent bridge drop and
   // the friction decision, held over a sub-step, follow the current (the ZOH itself is exact
   // for any step). Checked by Plant.SubstepInvariance_* tests.

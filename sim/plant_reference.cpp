@@ -118,7 +118,7 @@ PlantOutput ReferencePlant::Step(double dt_s, const PwmInput& pwm) {
         motor_.Step(h, source_V, load_Nm);
         zero_current = true;
       }
-      // Friction stops a shaft, it never turns it round (Karnopp, plant.md §5.2). A real
+      // Friction stops a shaft, it never turns it round (Karnopp). A real
       // reversal by drive torque resumes from ω = 0 in the next sub-step (32 µs later).
       if ((w0 > 0.0 && x(1) < 0.0) || (w0 < 0.0 && x(1) > 0.0)) {
         x(1) = 0.0;

@@ -111,7 +111,7 @@ TEST(Plant, FullDuty_SteadyState_IsNoLoadSpeedAt12VMinusBridgeDrop) {
   const double kt = 0.0452, ke = 0.045257, r = 7.39 + 1.15, b = 5e-7, tc = 2e-4;
   const double w = (10.6 - r * tc / kt) / (ke + r * b / kt);
   EXPECT_NEAR(plant.speed_rad_per_s(), w, 1e-4 * w);
-  EXPECT_NEAR(w / (2 * std::numbers::pi), 37.07, 0.01);  // plant.md §0.2: "about 35 rev/s"
+  EXPECT_NEAR(w / (2 * std::numbers::pi), 37.07, 0.01);  // Set A at 12 V: "about 35 rev/s"
   EXPECT_NEAR(plant.current_A(), (tc + b * w) / kt, 1e-5);
 }
 
@@ -122,7 +122,7 @@ TEST(Plant, FullDuty_Stall_CurrentIsSupplyOverMotorPlusBridgeResistance) {
   for (int k = 0; k < 40; ++k) {
     plant.Step(kSample_s, Pwm(128));
   }
-  // (12 − 1.4) / (7.39 + 1.15) = 1.241 A: under the L298's 2 A rating (plant.md §3.2).
+  // (12 − 1.4) / (7.39 + 1.15) = 1.241 A: under the L298's 2 A rating (ST L298 datasheet).
   EXPECT_NEAR(plant.current_A(), 10.6 / 8.54, 1e-3);
 }
 

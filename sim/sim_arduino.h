@@ -39,7 +39,7 @@ namespace tvs::sim {
 class SimArduino;
 
 /// The firmware's Hal over the simulated axes: a pin-level model of the LM629 host port. A chip
-/// latches on the edges the datasheet names (reference/lm629.md §2.2): /WR rising with its /CS
+/// latches on the edges the datasheet names (LM629 datasheet bus cycles): /WR rising with its /CS
 /// low writes D0-D7 (PS low: command byte, PS high: data byte); /RD falling with its /CS low
 /// reads (PS low: status, PS high: data byte) into the value ReadDataBus() returns until the
 /// next read. /RST rising after a low phase is a hardware reset. Public only so that

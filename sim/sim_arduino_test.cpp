@@ -100,7 +100,7 @@ void BootAndDrain(SimArduino& sim) {
   (void)sim.TakeHostBytes();
 }
 
-// Status read, then RSTI clearing every flag: the host's reset check (reference/lm629.md §2.5).
+// Status read, then RSTI clearing every flag: the host's reset check (LM629 datasheet p14).
 std::vector<uint8_t> ResetCheck(SimArduino& sim, uint8_t sequence, uint8_t chip = 0) {
   uint8_t ops_buf[64];
   link::OpWriter ops(ops_buf, sizeof ops_buf);
@@ -164,7 +164,7 @@ TEST(SimArduino, StatusReadDuringPowerUpReset_ReadsZero) {
   link::OpWriter ops(ops_buf, sizeof ops_buf);
   ops.ReadStatus();
   const std::vector<uint8_t> reply = Exchange(sim, TransactionFrame(1, 0, ops));
-  // Chip in its 1 ms power-up reset: status 00h (reference/lm629.md §2.5).
+  // Chip in its 1 ms power-up reset: status 00h (LM629 datasheet p14).
   EXPECT_EQ(ToHex(reply), "01 82 01 00 00");
 }
 
