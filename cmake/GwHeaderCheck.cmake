@@ -1,6 +1,7 @@
-# Header self-containment (STYLE.md rule 19): one generated translation unit per public
-# header, each including only that header, compiled as part of the default build. A header
-# that forgets an include it needs fails here instead of in some later user.
+# Header self-containment (docs/architecture.md, "Conventions in the code"): one generated
+# translation unit per public header, each including only that header, compiled as part of the
+# default build. A header that forgets an include it needs fails here instead of in some later
+# user.
 # firmware/avr/ is AVR-only and left out.
 file(GLOB_RECURSE gw_public_headers CONFIGURE_DEPENDS
   RELATIVE ${PROJECT_SOURCE_DIR}

@@ -1,6 +1,7 @@
-# tests/fuzz/: fuzz targets (STYLE.md rule 18). With GW_FUZZ_LINKMAIN (default, GCC) each target
-# is linked with replay_main.cpp and CTest replays its checked-in corpus (label unit). Without
-# it (clang), the target is built for libFuzzer for real fuzzing runs:
+# tests/fuzz/: fuzz targets, one per decoder, each also run as a plain test. With
+# GW_FUZZ_LINKMAIN (default, GCC) each target is linked with replay_main.cpp and CTest replays its
+# checked-in corpus (label unit). Without it (clang), the target is built for libFuzzer for
+# real fuzzing runs:
 #   build/bin/link_decoder_fuzz -max_total_time=60 tests/fuzz/corpus/link_decoder
 if(GW_FUZZ_LINKMAIN)
   add_executable(link_decoder_fuzz link_decoder_fuzz.cpp replay_main.cpp)

@@ -1,4 +1,5 @@
-// Fuzz target for the serial-link frame decoder and message decoders (STYLE.md rule 18).
+// Fuzz target for the serial-link frame decoder and message decoders (each decoder has a fuzz
+// target that also runs as a plain test).
 //
 // Properties, each checked with __builtin_trap() so libFuzzer and the replay main both stop:
 //   1. never crashes (ASan/UBSan under clang, plain run under GCC);

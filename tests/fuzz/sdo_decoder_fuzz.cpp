@@ -1,4 +1,5 @@
-// Fuzz target for the SDO codec and both SDO state machines (STYLE.md rule 18).
+// Fuzz target for the SDO codec and both SDO state machines (each decoder has a fuzz target that
+// also runs as a plain test).
 //
 // Input: byte 0 picks what the SDO client starts (bit 7: upload, else a download of
 // byte0 % 24 bytes; bit 5: as a block transfer; bit 6: restart uploads when one ends),
