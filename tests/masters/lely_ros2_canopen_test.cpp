@@ -528,6 +528,19 @@ TEST_F(LelyRos2Canopen, Boot_ConciseDcfAnsweredExactly_HeartbeatThenOnePdoPairPe
   EXPECT_TRUE(bus_->Received(0x087, from).empty()) << "no EMCY expected";
   ExpectAtRest(from);
   EXPECT_EQ(bus_->kernel_dropped(), 0u);
+  // The start of the master-heartbeat monitoring is logged at info, in its own words, and
+  // nothing about the heartbeat at warning (issue 13 item 4).
+  EXPECT_TRUE(bus_->RunUntil(
+      [&] {
+        return DaemonLog().find("info: node 7: first heartbeat from node 1") != std::string::npos;
+      },
+      2s))
+      << DaemonLog();
+  std::string warnings;
+  const std::string log = DaemonLog();
+  for (size_t at = log.find("warning"); at != std::string::npos; at = log.find("warning", at + 1))
+    warnings += log.substr(at, log.find('\n', at) - at) + "\n";
+  EXPECT_EQ(warnings.find("heartbeat"), std::string::npos) << warnings;
 }
 
 TEST_F(LelyRos2Canopen, Init_FaultResetEdgeEnableInModeZeroHomingMethod37_NoSpikeNoInterrupted) {
