@@ -1,5 +1,5 @@
 // CiA 301 process data objects: the mapping-entry and payload codecs (pure functions over the
-// object dictionary), and the PDO engine with 4 RPDOs and 4 TPDOs (reference/canopen.md §1.5).
+// object dictionary), and the PDO engine with 4 RPDOs and 4 TPDOs (CiA 301; docs/canopen.md "PDO").
 // The engine keeps a working copy of the PDO parameters 0x1400-0x1BFF; the dictionary keeps
 // the values SDO clients read. The Node installs write hooks that call OnParameterWrite(),
 // which validates a write against the present state and applies it.

@@ -1,4 +1,4 @@
-// SDO messages (CiA 301 v4.2 §7.2.4.3; reference/canopen.md §1.4) as plain structs, and pure
+// SDO messages (CiA 301 v4.2 §7.2.4.3; docs/canopen.md "SDO codec") as plain structs, and pure
 // encode/decode functions for both sides: the server (sdo_server.h) decodes requests and
 // encodes responses; a client (tvsctl, tests) does the reverse. No state, no I/O; every
 // function is checked against literal can-utils frames in sdo_codec_test.cpp.
