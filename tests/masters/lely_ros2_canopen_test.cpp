@@ -558,6 +558,7 @@ TEST_F(LelyRos2Canopen, Init_FaultResetEdgeEnableInModeZeroHomingMethod37_NoSpik
     }
   }
   bool attained = false;
+  bool reported = false;
   for (const auto& s : drive_->tpdo().statuswords()) {
     if (s.log_index <= first_sync_after || attained)
       continue;
@@ -565,11 +566,12 @@ TEST_F(LelyRos2Canopen, Init_FaultResetEdgeEnableInModeZeroHomingMethod37_NoSpik
       attained = true;
       continue;
     }
-    EXPECT_NE(s.statusword & 0x3400, 0x0400)
-        << "homing reads 'interrupted' after its start edge: " << std::hex << s.statusword << "\n"
-        << bus_->Describe(*drive_->homing_start_index() - 20, 80);
-    if ((s.statusword & 0x3400) == 0x0400)
-      break;
+    if ((s.statusword & 0x3400) == 0x0400 && !reported) {
+      reported = true;  // once, with the frames around the start edge
+      ADD_FAILURE() << "homing reads 'interrupted' after its start edge: " << std::hex
+                    << s.statusword << "\n"
+                    << bus_->Describe(*drive_->homing_start_index() - 20, 80);
+    }
   }
   EXPECT_TRUE(attained);
   // Back in mode 0: 0x6061 = 0, Operation Enabled, the axis held (servo on, not moving).
