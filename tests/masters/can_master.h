@@ -80,7 +80,7 @@ class CanMaster {
   void Send(std::string_view text);
 
   /// SYNC `080#` every `period`, first one `period` from now. A late loop sends every SYNC it
-  /// owes back to back (lely's timer does; the reference boot shows such bursts).
+  /// owes back to back (lely's timer does; a captured lely boot shows such bursts).
   void StartSync(std::chrono::milliseconds period);
   void StopSync();
   /// The master's own heartbeat `700+id#<state>` every `period`, first one `period` from now.

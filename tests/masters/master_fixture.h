@@ -1,6 +1,6 @@
 // Shared fixture of the master-conformance tests (label `vcan`, run through tools/vcan-vm):
 // `tvs-gatewayd --backend sim` as node 7 on vcan0 with the EDS's 1000 ms heartbeat (the node
-// the lely reference boot talks to), a CanMaster on the same bus, and the daemon's log kept
+// a captured lely boot talks to), a CanMaster on the same bus, and the daemon's log kept
 // (a reader thread drains its pipe so a log write never blocks the daemon) and printed when a
 // test fails, together with the master's recording of the bus.
 #pragma once
