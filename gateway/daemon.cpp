@@ -480,6 +480,7 @@ void Daemon::OnCanEvents(uint32_t events) {
   // One recvmmsg per batch: a batch shorter than asked means the queue was empty, so a single
   // frame costs one read, not a second one that finds nothing.
   int handled = 0;
+  std::optional<EventLoop::TimePoint> fresh_now;  // the last frame's time, if nothing ran since
   for (bool drained = false; !drained && handled < kMaxFramesPerWakeup && bus_ && !exiting_;) {
     const size_t want =
         std::min(rx_batch_.size(), static_cast<size_t>(kMaxFramesPerWakeup - handled));
@@ -499,8 +500,11 @@ void Daemon::OnCanEvents(uint32_t events) {
         // A controlword written by this frame acts before the next one. A frame that wrote
         // nothing (an SDO upload, a SYNC without synchronous RPDOs) leaves the drive as it was:
         // it runs at its own deadline, and the answer is not held up behind it.
-        if (DictionaryWrites() != writes || ReachesDriveWithoutWrite(f->frame))
+        fresh_now = now;
+        if (DictionaryWrites() != writes || ReachesDriveWithoutWrite(f->frame)) {
           RunDrive(now);
+          fresh_now.reset();
+        }
       } else if (auto* e = std::get_if<CanErrorReport>(&rx_batch_[i])) {
         ++stats_.bus_errors;
         Log(LogLevel::kWarning, "CAN error on {}: {}", config_.can_interface, e->Describe());
@@ -509,8 +513,10 @@ void Daemon::OnCanEvents(uint32_t events) {
   }
   // SYNC-driven TPDOs leave after the rest of this batch (NodeConfig::defer_sync_tpdos): a
   // controlword read together with a SYNC shows in that SYNC's statusword.
+  // (The clock is read again only if the drive ran after the last frame: a read is a system
+  // call in the TCG guest.)
   if (bus_) {
-    const auto now = Clock::now();
+    const auto now = fresh_now ? *fresh_now : Clock::now();
     for (auto& a : axes_)
       a->node->FlushSyncTpdos(now);
   }
