@@ -5,6 +5,7 @@
 //   2. RPDO flood: frames/s the daemon processes with zero loss (its exit counters).
 //   3. Idle: the daemon's CPU time over 10 s with nothing on the bus (/proc/PID/stat).
 // Run where vcan0 exists: tools/vcan-vm -- build-release/bin/canopen-bench
+// Options: --requests N, --flood N, --idle-s S, --only sdo|flood|idle, --iface IF.
 #include <poll.h>
 #include <signal.h>
 #include <unistd.h>
@@ -107,6 +108,15 @@ long Counter(const std::string& stats, const std::string& name) {
   return at == std::string::npos ? -1 : std::atol(stats.c_str() + at + name.size() + 1);
 }
 
+// Time the process has run on a CPU, user + kernel, in ns (/proc/PID/schedstat, the
+// scheduler's own clock: finer than the tick-sampled utime/stime).
+double OnCpuNs(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/schedstat");
+  double ns = 0;
+  in >> ns;
+  return ns;
+}
+
 struct Percentiles {
   double p50_us, p99_us;
 };
@@ -139,11 +149,14 @@ void SdoBenchmark(int requests) {
     SdoRoundTrip(*bus, 5);
     SdoRoundTrip(*bus, 6);
   }
+  const double gw_cpu0 = OnCpuNs(gw->pid()), echo_cpu0 = OnCpuNs(echo.pid());
   // Interleaved, so drift in the machine's load hits both alike.
   for (int i = 0; i < requests; ++i) {
     daemon_us.push_back(SdoRoundTrip(*bus, 5));
     echo_us.push_back(SdoRoundTrip(*bus, 6));
   }
+  const double gw_cpu = (OnCpuNs(gw->pid()) - gw_cpu0) / requests / 1000;
+  const double echo_cpu = (OnCpuNs(echo.pid()) - echo_cpu0) / requests / 1000;
   StopDaemon(*gw);
   const Percentiles d = Measure(daemon_us), e = Measure(echo_us);
   std::printf("SDO expedited upload 0x1000, %d requests each, interleaved:\n", requests);
@@ -152,6 +165,12 @@ void SdoBenchmark(int requests) {
   std::printf("  ratio        : p50 %.2f  p99 %.2f  (target <= 1.5)\n",
               d.p50_us / e.p50_us,
               d.p99_us / e.p99_us);
+  std::printf(
+      "  on-CPU time per request (schedstat): tvs-gatewayd %.1f us, can-echo %.1f us, "
+      "ratio %.2f\n",
+      gw_cpu,
+      echo_cpu,
+      gw_cpu / echo_cpu);
 }
 
 void RpdoFlood(int frames) {
@@ -247,6 +266,7 @@ void Idle(int seconds) {
 int main(int argc, char** argv) {
   g_bin = std::string(argv[0]).substr(0, std::string(argv[0]).rfind('/'));
   int requests = 2000, flood = 100000, idle_s = 10;
+  std::string only;  // sdo | flood | idle; empty: all three
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--iface")
@@ -257,9 +277,14 @@ int main(int argc, char** argv) {
       flood = std::atoi(argv[i + 1]);
     if (a == "--idle-s")
       idle_s = std::atoi(argv[i + 1]);
+    if (a == "--only")
+      only = argv[i + 1];
   }
-  SdoBenchmark(requests);
-  RpdoFlood(flood);
-  Idle(idle_s);
+  if (only.empty() || only == "sdo")
+    SdoBenchmark(requests);
+  if (only.empty() || only == "flood")
+    RpdoFlood(flood);
+  if (only.empty() || only == "idle")
+    Idle(idle_s);
   return 0;
 }
