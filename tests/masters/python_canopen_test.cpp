@@ -2,8 +2,8 @@
 // tvs-gatewayd --backend sim as node 7 (docs/masters.md, label `vcan`).
 //
 // The rules the model follows (docs/masters.md "python canopen"):
-// - every SDO has 0.3 s (SdoClient.RESPONSE_TIMEOUT); python retries once (MAX_RETRIES 1)
-//   with the same request; here an answer must come within the first 0.3 s;
+// - every SDO has 0.3 s (SdoClient.RESPONSE_TIMEOUT), then python sends it once more
+//   (MAX_RETRIES 1) and fails after another 0.3 s; a retry is printed, not failed;
 // - setup_402_state_machine() reads the PDO configuration by SDO (RPDO1-4, then TPDO1-4:
 //   COB-ID, transmission type, for types >= 254 the inhibit time / event timer / SYNC start
 //   value the EDS has, then the mapping count and entries);
@@ -41,12 +41,24 @@ class BaseNode402 {
       : m_(m), tpdo_(m, {{0x180u + kNode, 0, 2, 0x6041}, {0x280u + kNode, 0, 2, 0x6041}}) {}
 
   const TpdoCopy& tpdo() const { return tpdo_; }
-  /// Failures of the master's own rules (an SDO past 0.3 s, a wrong answer) so far.
+  /// Failures of the master's own rules (an SDO unanswered after its retry, a wrong answer).
   const std::string& failures() const { return failures_; }
+  /// Requests python resent because the first 0.3 s passed without an answer.
+  const std::string& retries() const { return retries_; }
+
+  /// SdoClient.request_response: the request, 0.3 s, then once more (MAX_RETRIES 1).
+  std::string Request(const std::string& data) {
+    std::string got = m_.Sdo(data, kSdoTimeout);
+    if (got.empty()) {
+      retries_ += "607#" + data + " resent after 0.3 s\n";
+      got = m_.Sdo(data, kSdoTimeout);
+    }
+    return got;
+  }
 
   /// node.sdo[index][sub].raw read; the answer must be an expedited upload of `bytes`.
   std::optional<uint32_t> SdoRead(uint16_t index, uint8_t sub, int bytes) {
-    const std::string got = m_.Sdo(SdoUpload(index, sub), kSdoTimeout);
+    const std::string got = Request(SdoUpload(index, sub));
     auto f = protocol::ParseCanFrame(got);
     const uint8_t cmd = bytes == 1 ? 0x4F : bytes == 2 ? 0x4B : 0x43;
     if (got.empty() || !f.has_value() || f.value().data[0] != cmd) {
@@ -57,7 +69,7 @@ class BaseNode402 {
   }
   /// node.sdo[index][sub].raw = value.
   bool SdoWrite(uint16_t index, uint8_t sub, uint32_t value, int bytes) {
-    const std::string got = m_.Sdo(SdoDownload(index, sub, value, bytes), kSdoTimeout);
+    const std::string got = Request(SdoDownload(index, sub, value, bytes));
     if (got != SdoDownloadOk(kNode, index, sub)) {
       Fail("SDO download 0x" + Hex16(index) + ":" + std::to_string(sub) + " answered '" + got +
            "'");
@@ -212,7 +224,7 @@ class BaseNode402 {
       Expect(map, static_cast<uint8_t>(i + 1), entries[i], 4);
   }
   void Expect(int index, uint8_t sub, uint32_t value, int bytes) {
-    const std::string got = m_.Sdo(SdoUpload(static_cast<uint16_t>(index), sub), kSdoTimeout);
+    const std::string got = Request(SdoUpload(static_cast<uint16_t>(index), sub));
     const std::string want = SdoUploadOk(kNode, static_cast<uint16_t>(index), sub, value, bytes);
     if (got != want)
       Fail("0x" + Hex16(static_cast<uint32_t>(index)) + ":" + std::to_string(sub) + " answered '" +
@@ -269,6 +281,7 @@ class BaseNode402 {
   uint16_t controlword_ = 0;
   size_t start_index_ = 0;
   std::string failures_;
+  std::string retries_;
 };
 
 class PythonCanopen : public MasterFixture {
@@ -288,6 +301,8 @@ class PythonCanopen : public MasterFixture {
         << "TPDO1 0x0240 after NMT start";
   }
   void TearDown() override {
+    if (node_ && !node_->retries().empty())
+      std::printf("python canopen retried:\n%s", node_->retries().c_str());
     node_.reset();
     MasterFixture::TearDown();
   }
