@@ -53,6 +53,75 @@ bool InStall(int64_t t_ms, int64_t stall_ms, int64_t every_ms) {
   return t_ms >= every_ms && t_ms % every_ms < stall_ms;
 }
 
+int WakeLag::Bucket(int64_t late_ns) {
+  const int64_t us = std::max<int64_t>(late_ns, 0) / 1000;
+  if (us < 1000) {
+    return static_cast<int>(us);
+  }
+  if (us < 100'000) {
+    return kFine + static_cast<int>((us - 1000) / 100);
+  }
+  if (us < 10'000'000) {
+    return kFine + kMiddle + static_cast<int>((us - 100'000) / 10'000);
+  }
+  return kBuckets - 1;
+}
+
+int64_t WakeLag::UpperEdgeNs(int bucket) {
+  if (bucket < kFine) {
+    return int64_t{bucket + 1} * 1000;
+  }
+  if (bucket < kFine + kMiddle) {
+    return (1000 + int64_t{bucket - kFine + 1} * 100) * 1000;
+  }
+  if (bucket < kFine + kMiddle + kCoarse) {
+    return (100'000 + int64_t{bucket - kFine - kMiddle + 1} * 10'000) * 1000;
+  }
+  return INT64_MAX;
+}
+
+void WakeLag::Add(int64_t late_ns) {
+  late_ns = std::max<int64_t>(late_ns, 0);
+  ++buckets_[Bucket(late_ns)];
+  ++count_;
+  max_ns_ = std::max(max_ns_, late_ns);
+}
+
+uint64_t WakeLag::CountOver(int64_t ns) const {
+  uint64_t n = 0;
+  for (int b = kBuckets - 1; b >= 0 && UpperEdgeNs(b) > ns; --b) {
+    n += buckets_[b];
+  }
+  return n;
+}
+
+int64_t WakeLag::Percentile(double q) const {
+  if (count_ == 0) {
+    return 0;
+  }
+  const double want = std::clamp(q, 0.0, 1.0) * static_cast<double>(count_);
+  uint64_t seen = 0;
+  for (int b = 0; b < kBuckets; ++b) {
+    seen += buckets_[b];
+    if (buckets_[b] > 0 && static_cast<double>(seen) >= want) {
+      return std::min(UpperEdgeNs(b), max_ns_);
+    }
+  }
+  return max_ns_;
+}
+
+std::string WakeLag::Summary() const {
+  char text[160];
+  std::snprintf(text,
+                sizeof text,
+                "wake-ups %llu, late max %lld us, p99 %lld us, over 10 ms %llu",
+                static_cast<unsigned long long>(count_),
+                static_cast<long long>(max_ns_ / 1000),
+                static_cast<long long>(Percentile(0.99) / 1000),
+                static_cast<unsigned long long>(CountOver(10'000'000)));
+  return text;
+}
+
 std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code) {
   PtyOptions o;
   CLI::App app{"lm629-sim: the simulated Arduino + LM629 + motor on a pseudo-terminal"};
@@ -109,6 +178,10 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
                whole_turns,
                "run each firmware loop turn to its end at once, ahead of the wall clock (host "
                "bytes that arrive meanwhile wait for the next turn; for comparison)");
+  app.add_option("--lag-file",
+                 o.lag_path,
+                 "write how late the timers woke the loop (max, p99) to FILE, each second and at "
+                 "exit (also on the statistics line)");
   app.add_option("--trace-latency",
                  o.trace_path,
                  "write wall/simulated time stamps of every wake-up, read, reply and write to FILE")
@@ -307,6 +380,8 @@ class PtyServer {
     return wall_ns;
   }
   void PrintStats() const;
+  void MeasureWakeLag(bool tick, bool wire);
+  void WriteLagFile(int64_t now_ns);
   bool Stalled() const { return InStall(sim_.now_ns() / kNsPerMs, o_.stall_ms, o_.stall_every_ms); }
   void Trace(char kind, int64_t a = 0, int64_t b = 0) {
     if (trace_.enabled()) {
@@ -355,6 +430,8 @@ class PtyServer {
   uint64_t command_errors_injected_ = 0;
   int64_t wall_start_ns_ = 0;  // CLOCK_MONOTONIC at simulated time 0
   LatencyTrace trace_;
+  WakeLag lag_;
+  int64_t lag_written_ns_ = 0;  // wall time --lag-file was last written
   int64_t traced_uart_write_ns_ = -1;
   uint64_t traced_start_motions_ = 0;
 };
@@ -663,6 +740,47 @@ void PtyServer::SpinToReplyDue() {
   spin_ns_ += now_ns - start_ns;
 }
 
+// How late this wake-up came after the time a timer asked for: the tick's first unread
+// expiry (a periodic timerfd: the next expiry is `remaining` away, so the first of `n` unread
+// ones was n periods before it) and the wire timer's armed time. Called right after poll().
+void PtyServer::MeasureWakeLag(bool tick, bool wire) {
+  const int64_t now_ns = MonotonicNs();
+  if (tick) {
+    uint64_t expirations = 0;
+    itimerspec left{};
+    if (read(timer_fd_, &expirations, sizeof expirations) == sizeof expirations &&
+        timerfd_gettime(timer_fd_, &left) == 0) {
+      const int64_t remaining_ns =
+          int64_t{left.it_value.tv_sec} * 1'000'000'000 + left.it_value.tv_nsec;
+      lag_.Add(static_cast<int64_t>(expirations) * o_.tick_us * 1000 - remaining_ns);
+    }
+  }
+  if (wire && wire_timer_armed_ns_ >= 0) {
+    lag_.Add(now_ns - wire_timer_armed_ns_);
+  }
+}
+
+// --lag-file: the summary so far, replaced atomically (write a temporary file, rename), so a
+// reader (a test explaining its failure, tests/support/vcan.h) never sees half a line.
+void PtyServer::WriteLagFile(int64_t now_ns) {
+  if (o_.lag_path.empty()) {
+    return;
+  }
+  lag_written_ns_ = now_ns;
+  const std::string tmp = o_.lag_path + ".tmp";
+  std::FILE* f = std::fopen(tmp.c_str(), "w");
+  if (f == nullptr) {
+    return;
+  }
+  std::fprintf(f,
+               "%s; wall %.3f s\n",
+               lag_.Summary().c_str(),
+               static_cast<double>(now_ns - wall_start_ns_) / 1e9);
+  if (std::fclose(f) == 0) {
+    rename(tmp.c_str(), o_.lag_path.c_str());
+  }
+}
+
 void PtyServer::PrintStats() const {
   const SimArduino::Stats& s = sim_.stats();
   std::fprintf(stderr,
@@ -670,7 +788,8 @@ void PtyServer::PrintStats() const {
                "%llu dropped, %llu corrupted; device->host %llu bytes written, %llu frames, "
                "%llu dropped, %llu corrupted, %llu lost unplugged; %llu lost in resets; "
                "%llu resets, %llu opens, %llu replugs, %llu command errors injected; "
-               "wire timer %llu wake-ups, %llu early (busy-waited %.3f ms); %llu turns paused\n",
+               "wire timer %llu wake-ups, %llu early (busy-waited %.3f ms); %llu turns paused; "
+               "timer %s\n",
                static_cast<double>(sim_.now_ns()) / 1e9,
                static_cast<unsigned long long>(bytes_read_),
                static_cast<unsigned long long>(to_device_frames_.frames()),
@@ -689,7 +808,8 @@ void PtyServer::PrintStats() const {
                static_cast<unsigned long long>(wire_wakeups_),
                static_cast<unsigned long long>(spins_),
                static_cast<double>(spin_ns_) / 1e6,
-               static_cast<unsigned long long>(s.pauses));
+               static_cast<unsigned long long>(s.pauses),
+               lag_.Summary().c_str());
 }
 
 int PtyServer::Run() {
@@ -799,10 +919,7 @@ int PtyServer::Run() {
             ((fds[0].revents & POLLIN) != 0 ? 1 : 0) | ((fds[1].revents & POLLIN) != 0 ? 2 : 0) |
                 ((fds[2].revents & POLLIN) != 0 ? 4 : 0) | (fds[3].revents != 0 ? 8 : 0));
     }
-    if ((fds[0].revents & POLLIN) != 0) {
-      uint64_t expirations = 0;
-      (void)!read(timer_fd_, &expirations, sizeof expirations);
-    }
+    MeasureWakeLag((fds[0].revents & POLLIN) != 0, (fds[2].revents & POLLIN) != 0);
     if ((fds[2].revents & POLLIN) != 0) {
       uint64_t expirations = 0;
       (void)!read(wire_timer_fd_, &expirations, sizeof expirations);
@@ -812,11 +929,18 @@ int PtyServer::Run() {
     if ((fds[1].revents & POLLIN) != 0 && !HandleSignal()) {
       break;
     }
+    if (!o_.lag_path.empty()) {
+      const int64_t now_ns = MonotonicNs();
+      if (now_ns - lag_written_ns_ >= 1'000'000'000) {
+        WriteLagFile(now_ns);
+      }
+    }
     if (count == 4 && (fds[3].revents & POLLHUP) != 0 && connected_) {
       HostClosed();
     }
   }
   PrintStats();
+  WriteLagFile(MonotonicNs());
   trace_.Write(wall_start_ns_);
   return 0;
 }

@@ -50,6 +50,36 @@ class ByteFaults {
   uint64_t corrupted_ = 0;
 };
 
+/// How late the pty loop's timers woke it (a histogram of wake-up lateness): the measure of
+/// whether lm629-sim kept real time. A wake-up late by L delays the simulated firmware's replies
+/// and telemetry by up to L, so an L near the drive's 100 ms telemetry-stale limit (0x7500)
+/// means the simulator, not the gateway, was too slow (e.g. starved inside a TCG guest). Pure:
+/// lateness values in, figures out. 1 µs resolution below 1 ms, 100 µs below 100 ms, 10 ms
+/// below 10 s; Percentile() gives the upper edge of its bucket (capped at the maximum).
+class WakeLag {
+ public:
+  void Add(int64_t late_ns);
+  uint64_t count() const { return count_; }
+  int64_t max_ns() const { return max_ns_; }
+  /// Wake-ups later than `ns` (exact at the bucket edges 1 ms, 10 ms, 100 ms ...).
+  uint64_t CountOver(int64_t ns) const;
+  /// The lateness that a fraction `q` (0..1) of the wake-ups did not exceed (0 with none).
+  int64_t Percentile(double q) const;
+  /// "wake-ups N, late max X us, p99 Y us, over 10 ms M" (the stats line's and --lag-file's).
+  std::string Summary() const;
+
+ private:
+  static constexpr int kFine = 1000;                              // [0, 1 ms) by 1 µs
+  static constexpr int kMiddle = 990;                             // [1 ms, 100 ms) by 100 µs
+  static constexpr int kCoarse = 990;                             // [100 ms, 10 s) by 10 ms
+  static constexpr int kBuckets = kFine + kMiddle + kCoarse + 1;  // + [10 s, ∞)
+  static int Bucket(int64_t late_ns);
+  static int64_t UpperEdgeNs(int bucket);
+  uint64_t buckets_[kBuckets] = {};
+  uint64_t count_ = 0;
+  int64_t max_ns_ = 0;
+};
+
 /// Whether the link is stalled at simulated time `t_ms`: stalls of `stall_ms` start every
 /// `every_ms` (the first at `every_ms`, none before), i.e. t in [k·M, k·M + N) for k >= 1.
 /// Either value 0 = never stalled.
@@ -78,6 +108,7 @@ struct PtyOptions {
   int64_t timer_lead_us = 100;   ///< --timer-lead-us N: reply wake N µs early, rest busy-waited
   bool pause_mid_turn = true;    ///< --whole-turns clears it (SimArduino::Params::pause_mid_turn)
   std::string trace_path;        ///< --trace-latency FILE (hidden): per-event time stamps
+  std::string lag_path;          ///< --lag-file FILE: WakeLag::Summary(), each second and at exit
 };
 
 /// Parses the pty mode's command line (argv[0] is the program name; a leading "pty" word is
@@ -89,7 +120,7 @@ std::optional<PtyOptions> ParsePtyOptions(int argc, char** argv, int* exit_code)
 /// clean exit, 1 on a system error, 2 on bad options). SIGUSR1 resets the board, SIGUSR2 unplugs
 /// the pty, SIGRTMIN / SIGRTMIN+1 latch a command error on chip 0 / 1 (header comment). Prints
 /// "lm629-sim: pty /dev/pts/N" on stdout (again after each SIGUSR2 replug) and statistics on stderr
-/// at exit.
+/// at exit, with how late its timers woke it (WakeLag; also in --lag-file while it runs).
 int RunPtyMode(int argc, char** argv);
 
 /// RunPtyMode after parsing.

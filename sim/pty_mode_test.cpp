@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -84,6 +85,31 @@ TEST(InStall, StallsOfNmsEveryMms_StartAtMNotBefore) {
   EXPECT_TRUE(InStall(2050, 100, 1000));
   EXPECT_FALSE(InStall(2050, 0, 1000));
   EXPECT_FALSE(InStall(2050, 100, 0));
+}
+
+TEST(WakeLag, NinetyNineOnTimeOneLate_P99IsTheOnTimeBucket_MaxAndOverCountTheLateOne) {
+  WakeLag lag;
+  EXPECT_EQ(lag.Percentile(0.99), 0);
+  for (int i = 0; i < 99; ++i) {
+    lag.Add(50'400);  // 50.4 µs: bucket [50, 51) µs
+  }
+  lag.Add(150'000'000);  // 150 ms
+  EXPECT_EQ(lag.count(), 100u);
+  EXPECT_EQ(lag.max_ns(), 150'000'000);
+  EXPECT_EQ(lag.Percentile(0.99), 51'000);
+  EXPECT_EQ(lag.Percentile(1.0), 150'000'000);
+  EXPECT_EQ(lag.CountOver(10'000'000), 1u);
+  EXPECT_EQ(lag.CountOver(0), 100u);
+  EXPECT_EQ(lag.Summary(), "wake-ups 100, late max 150000 us, p99 51 us, over 10 ms 1");
+}
+
+TEST(WakeLag, NegativeAndHugeLateness_ClampedIntoTheEndBuckets) {
+  WakeLag lag;
+  lag.Add(-5);
+  lag.Add(int64_t{20} * 1'000'000'000);  // 20 s: past the last bucket
+  EXPECT_EQ(lag.Percentile(0.5), 1000);  // the first bucket's upper edge
+  EXPECT_EQ(lag.Percentile(1.0), int64_t{20} * 1'000'000'000);
+  EXPECT_EQ(lag.CountOver(10'000'000), 1u);
 }
 
 TEST(PtyOptions, Defaults_AndPtyWordSkipped) {
@@ -319,6 +345,30 @@ TEST_F(PtyModeTest, TimeScale100_FiveSimulatedSecondsPassInUnderTwoAndAHalfWallS
   EXPECT_EQ(sim_->Wait(milliseconds(5000)), std::optional<int>(0));
   EXPECT_LT(std::chrono::steady_clock::now() - start, milliseconds(2500));
   EXPECT_NE(stats.find("stats: simulated 5.0"), std::string::npos) << stats;
+}
+
+TEST_F(PtyModeTest, LagFile_WrittenWhileRunningAndAtExit_StatsLineHasTheSameFigures) {
+  const std::filesystem::path lag = link_path_.string() + ".lag";
+  ASSERT_FALSE(Start({"--lag-file", lag.string(), "--duration-ms", "1500"}).empty());
+  std::string stats;
+  while (auto line = sim_->ReadLine(milliseconds(5000))) {
+    if (line->find("stats:") != std::string::npos) {
+      stats = *line;
+    }
+  }
+  EXPECT_EQ(sim_->Wait(milliseconds(5000)), std::optional<int>(0));
+  std::string text;
+  if (std::FILE* f = std::fopen(lag.c_str(), "r")) {
+    char buffer[256] = {};
+    text = std::fgets(buffer, sizeof buffer, f) != nullptr ? buffer : "";
+    std::fclose(f);
+  }
+  std::filesystem::remove(lag);
+  // About 1500 ticks of 1 ms ran; the exit's summary is the stats line's.
+  ASSERT_EQ(text.rfind("wake-ups ", 0), 0u) << text;
+  EXPECT_GT(std::atoi(text.c_str() + 9), 1000) << text;
+  const std::string summary = text.substr(0, text.find("; wall"));
+  EXPECT_NE(stats.find("timer " + summary), std::string::npos) << stats << "\n" << text;
 }
 
 TEST_F(PtyModeTest, DropRateOne_NoReplyAndStatsCountDroppedBytes) {
