@@ -3,7 +3,8 @@
 # googletest/gmock (tests), libbenchmark (benchmarks), Eigen (motor model's matrix
 # exponential), CLI11 (command lines), toml++ (config files), fmt (formatting in tools),
 # libsystemd (sd_notify/watchdog), can-utils (cansend/candump/cangen in vcan tests and the
-# demo), qemu + busybox-static + kmod + cpio (tools/vcan-vm), iproute2 (vcan links),
+# demo), qemu + busybox-static + kmod + cpio (tools/vcan-vm), socat (tools/vcan-vm joins the
+# host's lm629-sim to the VM's virtio console), iproute2 (vcan links),
 # gcc-avr/avr-libc/binutils-avr (firmware for the Arduino Mega), simavr (runs that firmware
 # image in tests, checking bus timing and golden link bytes), librsvg2-bin (rsvg-convert:
 # lm629-sim experiment --plot FILE.png).
@@ -11,7 +12,7 @@ GW_DEBIAN_PACKAGES=(
   cmake ninja-build g++ clang clang-format libclang-rt-14-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   libeigen3-dev libcli11-dev libtomlplusplus-dev libfmt-dev libsystemd-dev
-  can-utils iproute2 qemu-system-x86 busybox-static kmod cpio
+  can-utils iproute2 qemu-system-x86 busybox-static kmod cpio socat
   gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev librsvg2-bin
 )
 

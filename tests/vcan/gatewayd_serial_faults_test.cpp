@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
@@ -41,7 +42,18 @@ class SerialFaultsTest : public DriveFixture {
     gw_.reset();
     if (pty_.sim) {
       pty_.sim->Signal(SIGTERM);
+      if (HasFailure()) {  // what it said: injections, opens, replugs, its statistics
+        while (auto line = pty_.sim->ReadLine(3s))
+          std::fprintf(stderr, "lm629-sim: %s\n", line->c_str());
+      }
       (void)pty_.sim->Wait(10s);
+    }
+    // Whether lm629-sim kept real time (final once it exited): always printed, and named as
+    // the cause of a failure while it did not (docs/vcan-vm.md), rather than retrying.
+    if (!pty_.lag_file.empty()) {
+      std::fprintf(stderr, "%s\n", pty_.LagReport().c_str());
+      if (HasFailure() && !pty_.KeptRealTime())
+        ADD_FAILURE() << "the failure above may be the simulator's: " << pty_.LagReport();
     }
     pty_.Remove();
   }

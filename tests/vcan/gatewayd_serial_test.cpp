@@ -58,7 +58,18 @@ class SerialDriveTest : public ::testing::Test {
       pty_.sim->Signal(SIGTERM);
       (void)pty_.sim->Wait(10s);
     }
+    ReportSimulatorLag();
     pty_.Remove();
+  }
+  // Whether lm629-sim kept real time (its lag file, final once it exited): always printed, and
+  // named as the cause when the test failed while it did not (a starved simulator's replies
+  // and telemetry come late, docs/vcan-vm.md), rather than retrying the test.
+  void ReportSimulatorLag() {
+    if (pty_.lag_file.empty())
+      return;
+    std::fprintf(stderr, "%s\n", pty_.LagReport().c_str());
+    if (HasFailure() && !pty_.KeptRealTime())
+      ADD_FAILURE() << "the failure above may be the simulator's: " << pty_.LagReport();
   }
   std::string Sdo(int node, const std::string& data) {
     const std::string tx = "60" + std::to_string(node) + "#" + data;
@@ -121,7 +132,8 @@ TEST_F(SerialDriveTest, EposSequenceOnNode1_MovesChip0_Node2Answers_SigtermMotor
   ASSERT_EQ(Cansend(kIface, "601#2B4060001F000000"), 0);
   EXPECT_TRUE(dump_.WaitFor("181#3712", 5s));  // set-point acknowledged (bit 12)
   ASSERT_EQ(Cansend(kIface, "601#2B4060000F000000"), 0);
-  // One turn at 100 rpm is 0.6 s plus the ramps; lm629-sim runs in real time in the slow VM.
+  // One turn at 100 rpm is 0.6 s plus the ramps; lm629-sim runs in real time (in the VM on its
+  // host: tests/support/vcan.h).
   EXPECT_TRUE(dump_.WaitFor("181#3706", 30s)) << "no target reached (bit 10)";
   EXPECT_NEAR(PositionActual(), 4096, 1);
   // Node 2 did not move.
