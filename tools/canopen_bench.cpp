@@ -108,15 +108,6 @@ long Counter(const std::string& stats, const std::string& name) {
   return at == std::string::npos ? -1 : std::atol(stats.c_str() + at + name.size() + 1);
 }
 
-// Time the process has run on a CPU, user + kernel, in ns (/proc/PID/schedstat, the
-// scheduler's own clock: finer than the tick-sampled utime/stime).
-double OnCpuNs(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/schedstat");
-  double ns = 0;
-  in >> ns;
-  return ns;
-}
-
 struct Percentiles {
   double p50_us, p99_us;
 };
@@ -149,14 +140,11 @@ void SdoBenchmark(int requests) {
     SdoRoundTrip(*bus, 5);
     SdoRoundTrip(*bus, 6);
   }
-  const double gw_cpu0 = OnCpuNs(gw->pid()), echo_cpu0 = OnCpuNs(echo.pid());
   // Interleaved, so drift in the machine's load hits both alike.
   for (int i = 0; i < requests; ++i) {
     daemon_us.push_back(SdoRoundTrip(*bus, 5));
     echo_us.push_back(SdoRoundTrip(*bus, 6));
   }
-  const double gw_cpu = (OnCpuNs(gw->pid()) - gw_cpu0) / requests / 1000;
-  const double echo_cpu = (OnCpuNs(echo.pid()) - echo_cpu0) / requests / 1000;
   StopDaemon(*gw);
   const Percentiles d = Measure(daemon_us), e = Measure(echo_us);
   std::printf("SDO expedited upload 0x1000, %d requests each, interleaved:\n", requests);
@@ -165,12 +153,6 @@ void SdoBenchmark(int requests) {
   std::printf("  ratio        : p50 %.2f  p99 %.2f  (target <= 1.5)\n",
               d.p50_us / e.p50_us,
               d.p99_us / e.p99_us);
-  std::printf(
-      "  on-CPU time per request (schedstat): tvs-gatewayd %.1f us, can-echo %.1f us, "
-      "ratio %.2f\n",
-      gw_cpu,
-      echo_cpu,
-      gw_cpu / echo_cpu);
 }
 
 void RpdoFlood(int frames) {

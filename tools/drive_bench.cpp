@@ -17,7 +17,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <string>
 #include <thread>
@@ -42,14 +41,6 @@ using tvs::protocol::ParseCanFrame;
 using tvs::testsupport::Subprocess;
 
 const std::string kIface = "vcan0";
-
-// Time the process has run on a CPU, user + kernel, in ns (/proc/PID/schedstat).
-double OnCpuNs(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/schedstat");
-  double ns = 0;
-  in >> ns;
-  return ns;
-}
 std::string g_bin;
 
 [[noreturn]] void Die(const std::string& what) {
@@ -177,12 +168,7 @@ void SyncToTpdo(int requests) {
   const CanFrame sync = Frame("080#");
   std::vector<double> tpdo_us, echo_us;
   int lost = 0;
-  double gw_cpu0 = 0, echo_cpu0 = 0;
   for (int i = 0; i < requests + 50; ++i) {
-    if (i == 50) {
-      gw_cpu0 = OnCpuNs(gw->pid());
-      echo_cpu0 = OnCpuNs(echo.pid());
-    }
     const auto t0 = Clock::now();
     bus->Send(sync);
     const bool got = WaitFor(*bus, 0x181, std::chrono::seconds(2));
@@ -198,8 +184,6 @@ void SyncToTpdo(int requests) {
     if (echoed)
       echo_us.push_back(e);
   }
-  const double gw_cpu = (OnCpuNs(gw->pid()) - gw_cpu0) / requests / 1000;
-  const double echo_cpu = (OnCpuNs(echo.pid()) - echo_cpu0) / requests / 1000;
   StopDaemon(*gw);
   echo.Signal(SIGTERM);
   echo.Wait(std::chrono::seconds(5));
@@ -211,12 +195,7 @@ void SyncToTpdo(int requests) {
   std::printf("| p50 | %.0f us | %.0f us | %.2f |\n", t.p50_us, e.p50_us, t.p50_us / e.p50_us);
   std::printf("| p99 | %.0f us | %.0f us | %.2f |\n", t.p99_us, e.p99_us, t.p99_us / e.p99_us);
   std::printf("| max | %.0f us | %.0f us | |\n", t.max_us, e.max_us);
-  std::printf("SYNCs without TPDO1 within 2 s: %d\n", lost);
-  std::printf(
-      "on-CPU time per SYNC (schedstat): tvs-gatewayd %.1f us (with its simulated axis' "
-      "own 2 ms ticks), can-echo %.1f us per round trip\n\n",
-      gw_cpu,
-      echo_cpu);
+  std::printf("SYNCs without TPDO1 within 2 s: %d\n\n", lost);
   std::fflush(stdout);
 }
 
