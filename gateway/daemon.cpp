@@ -480,6 +480,13 @@ void Daemon::OnCanEvents(uint32_t events) {
   // One recvmmsg per batch: a batch shorter than asked means the queue was empty, so a single
   // frame costs one read, not a second one that finds nothing.
   int handled = 0;
+  // While frames are handled, RefreshFilters (called from on_nmt after a reset) waits for the
+  // end of the batch below: a boot-up frame does not wait behind a setsockopt.
+  receiving_ = true;
+  struct EndOfBatch {
+    bool& flag;
+    ~EndOfBatch() { flag = false; }
+  } end_of_batch{receiving_};
   std::optional<EventLoop::TimePoint> fresh_now;  // the last frame's time, if nothing ran since
   for (bool drained = false; !drained && handled < kMaxFramesPerWakeup && bus_ && !exiting_;) {
     const size_t want =
@@ -520,7 +527,8 @@ void Daemon::OnCanEvents(uint32_t events) {
     for (auto& a : axes_)
       a->node->FlushSyncTpdos(now);
   }
-  // An SDO write may have changed COB-IDs or heartbeat consumers.
+  // An SDO write or a reset may have changed COB-IDs or heartbeat consumers.
+  receiving_ = false;
   RefreshFilters();
   ArmDeadline();
 }
@@ -539,8 +547,8 @@ bool Daemon::ReachesDriveWithoutWrite(const CanFrame& frame) {
 }
 
 void Daemon::RefreshFilters() {
-  if (!bus_ || axes_.empty())
-    return;
+  if (!bus_ || axes_.empty() || receiving_)
+    return;  // (inside a receive batch: OnCanEvents refreshes at its end)
   // The union of every node's COB-IDs (NMT 0x000 and SYNC are common to both), on the stack:
   // this runs after every receive batch and almost always finds the set unchanged.
   std::array<uint32_t, ReceiveFilterSet::kMaxIds> ids;

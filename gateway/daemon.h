@@ -116,6 +116,7 @@ class Daemon {
   ReceiveFilterSet filters_;  // what the kernel filters now
   std::array<CanRxEvent, SocketCanBus::kMaxBatch> rx_batch_;  // one recvmmsg's frames
   bool tx_interest_ = false;
+  bool receiving_ = false;  // OnCanEvents is handling frames (filters refreshed at its end)
   std::optional<EventLoop::TimePoint> reopen_at_;
   std::optional<EventLoop::TimePoint> watchdog_at_;
   std::chrono::microseconds watchdog_period_{0};
