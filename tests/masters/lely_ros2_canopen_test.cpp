@@ -547,30 +547,43 @@ TEST_F(LelyRos2Canopen, Init_FaultResetEdgeEnableInModeZeroHomingMethod37_NoSpik
   const size_t from = bus_->log().size();
   ASSERT_NO_FATAL_FAILURE(BootAndInit());
   // After the start edge no statusword reads "interrupted" (0x0400 under 0x3400) before
-  // "attained": TPDO1s answer SYNCs in order, so those after the first SYNC sent after
-  // the edge reflect it.
+  // "attained", in every TPDO1 that answers a SYNC sent after the edge. From NMT start each
+  // SYNC is answered by exactly one TPDO1, in order (Boot_... asserts it), so the n-th TPDO1
+  // answers the n-th SYNC. An answer to a SYNC sent BEFORE the edge may still arrive after it
+  // when the daemon was packing it as the RPDO came in (0.3-0.8 ms in the emulated guest; any
+  // device has such a window): that one shows "not started", correctly.
   ASSERT_TRUE(drive_->homing_start_index());
-  size_t first_sync_after = 0;
-  for (size_t i = *drive_->homing_start_index(); i < bus_->log().size(); ++i) {
-    if (bus_->log()[i].sent && bus_->log()[i].frame.id == 0x080) {
-      first_sync_after = i;
-      break;
-    }
+  const size_t edge = *drive_->homing_start_index();
+  const auto& log = bus_->log();
+  auto is_nmt_start = [](const BusEvent& e) {
+    return e.sent && e.frame.id == 0x000 && e.frame.len == 2 && e.frame.data[0] == 0x01 &&
+           (e.frame.data[1] == 7 || e.frame.data[1] == 0);
+  };
+  size_t nmt_start = 0;
+  for (size_t i = 0; i < edge; ++i) {
+    if (is_nmt_start(log[i]))
+      nmt_start = i;
   }
+  size_t syncs_before_edge = 0;  // ordinal of the first SYNC sent after the edge
+  for (size_t i = nmt_start; i < edge; ++i)
+    syncs_before_edge += log[i].sent && log[i].frame.id == 0x080 ? 1 : 0;
   bool attained = false;
   bool reported = false;
-  for (const auto& s : drive_->tpdo().statuswords()) {
-    if (s.log_index <= first_sync_after || attained)
+  size_t tpdo1 = 0;
+  for (size_t i = nmt_start; i < log.size() && !attained; ++i) {
+    if (log[i].sent || log[i].frame.id != 0x187 || log[i].frame.len < 2)
       continue;
-    if (s.statusword & 0x1000) {
+    const uint16_t sw = static_cast<uint16_t>(log[i].frame.data[0] | log[i].frame.data[1] << 8);
+    if (tpdo1++ < syncs_before_edge)
+      continue;  // answers a SYNC sent before the start edge
+    if ((sw & 0x1000) != 0) {
       attained = true;
-      continue;
-    }
-    if ((s.statusword & 0x3400) == 0x0400 && !reported) {
+    } else if ((sw & 0x3400) == 0x0400 && !reported) {
       reported = true;  // once, with the frames around the start edge
-      ADD_FAILURE() << "homing reads 'interrupted' after its start edge: " << std::hex
-                    << s.statusword << "\n"
-                    << bus_->Describe(*drive_->homing_start_index() - 20, 80);
+      ADD_FAILURE() << "a TPDO1 answering a SYNC sent after the homing start edge reads "
+                       "'interrupted': "
+                    << std::hex << sw << "\n"
+                    << bus_->Describe(edge - 20, 80);
     }
   }
   EXPECT_TRUE(attained);
