@@ -505,8 +505,9 @@ void Daemon::OnCanEvents(uint32_t events) {
         for (auto& a : axes_)
           a->node->OnFrame(f->frame, now);
         // A controlword written by this frame acts before the next one. A frame that wrote
-        // nothing (an SDO upload, a SYNC without synchronous RPDOs) leaves the drive as it was:
-        // it runs at its own deadline, and the answer is not held up behind it.
+        // none of the application's objects (an SDO upload, a PDO or heartbeat parameter, a
+        // SYNC without synchronous RPDOs) leaves the drive as it was: it runs at its own
+        // deadline, and the answer is not held up behind it.
         fresh_now = now;
         if (DictionaryWrites() != writes || ReachesDriveWithoutWrite(f->frame)) {
           RunDrive(now);
@@ -536,7 +537,7 @@ void Daemon::OnCanEvents(uint32_t events) {
 uint64_t Daemon::DictionaryWrites() const {
   uint64_t n = 0;
   for (const auto& a : axes_)
-    n += a->node->od().write_count();
+    n += a->node->od().application_write_count();
   return n;
 }
 

@@ -91,7 +91,8 @@ class Daemon {
   void OnDeadline();
   void ArmDeadline();
   void RefreshFilters();
-  /// Sum of every node's ObjectDictionary::write_count(): did a frame change anything?
+  /// Sum of every node's ObjectDictionary::application_write_count(): did a frame write
+  /// anything the drive owns?
   uint64_t DictionaryWrites() const;
   /// Frames that act on the drive through node callbacks, not dictionary writes.
   static bool ReachesDriveWithoutWrite(const protocol::CanFrame& frame);

@@ -14,7 +14,7 @@
 //   boot-bench host [--runs N]
 //     In one process, no SocketCAN: the Node from CreateGatewayNode and the Drive over the
 //     in-process simulated axis (tvs-gatewayd --backend sim), fed frame by frame the way
-//     Daemon::OnCanEvents feeds them (OnFrame, RunDrive if the frame wrote to the dictionary or
+//     Daemon::OnCanEvents feeds them (OnFrame, RunDrive if the frame wrote an application object or
 //     was NMT or a heartbeat, the end of the batch: a SYNC's
 //     TPDOs, the filter set, the next deadline),
 //     with the deadline handler run between frames when due. Per frame: request in -> answer
@@ -225,12 +225,12 @@ class InProcessGateway {
     expect_id_ = expect_id;
     answered_.reset();
     const auto t0 = Clock::now();
-    const uint64_t writes = node_->od().write_count();
+    const uint64_t writes = node_->od().application_write_count();
     node_->OnFrame(request, t0);
     const auto t_frame = Clock::now();
-    // As the daemon: the drive runs after a frame that wrote to the dictionary, an NMT command
-    // or a heartbeat; otherwise at its own deadline.
-    if (node_->od().write_count() != writes || request.id == 0x000 ||
+    // As the daemon: the drive runs after a frame that wrote an application object (0x2000
+    // and up), an NMT command or a heartbeat; otherwise at its own deadline.
+    if (node_->od().application_write_count() != writes || request.id == 0x000 ||
         (request.id & 0x780u) == 0x700u)
       RunDrive(t0);
     const auto t_drive = Clock::now();

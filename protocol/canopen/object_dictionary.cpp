@@ -221,7 +221,8 @@ Result<void, SdoAbort> ObjectDictionary::Write(uint16_t index,
     if (e->low_limit && v < *e->low_limit)
       return Unexpected(SdoAbort::kValueTooLow);
   }
-  ++write_count_;  // past the dictionary's checks: the hook sees it even if it refuses
+  if (index >= 0x2000)
+    ++application_writes_;  // past the dictionary's checks: the hook sees it even if it refuses
   if (slot.write_hook)
     GW_TRY(slot.write_hook(*e, data));
   std::copy(data.begin(), data.end(), store_.begin() + static_cast<std::ptrdiff_t>(slot.offset));

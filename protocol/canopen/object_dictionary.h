@@ -100,10 +100,12 @@ class ObjectDictionary {
   /// On success the value is stored (a string/domain takes the new length).
   Result<void, SdoAbort> Write(uint16_t index, uint8_t sub, std::span<const uint8_t> data);
 
-  /// How many Write() calls got past the dictionary's own checks (to the write hook, which
-  /// may still refuse) since Build(): the gateway runs the drive after a frame only if this
-  /// moved. Local Set/SetBytes do not count.
-  uint64_t write_count() const { return write_count_; }
+  /// How many Write() calls to the application's objects (index 0x2000 and up: the
+  /// manufacturer and device profile areas, not the communication area 0x1000-0x1FFF) got
+  /// past the dictionary's own checks (to the write hook, which may still refuse) since
+  /// Build(): the gateway runs the drive after a frame only if this moved. Local
+  /// Set/SetBytes do not count.
+  uint64_t application_write_count() const { return application_writes_; }
 
   /// Attaches hooks (replacing earlier ones). (index, sub) must exist (GW_CHECK).
   void SetReadHook(uint16_t index, uint8_t sub, OdReadHook hook);
@@ -181,7 +183,7 @@ class ObjectDictionary {
   std::vector<Slot> slots_;     // parallel to entries_
   std::vector<uint8_t> store_;
   mutable OdBytes hook_scratch_;  // ReadTo's value for a read hook (capacity reused)
-  uint64_t write_count_ = 0;
+  uint64_t application_writes_ = 0;
 };
 
 }  // namespace tvs::protocol::canopen

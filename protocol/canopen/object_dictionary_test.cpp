@@ -385,23 +385,26 @@ TEST(ObjectDictionary, ReadTo_CopiesIntoTheSpan_RunsTheReadHook) {
   EXPECT_THAT(od.ReadTo(*od.Find(0x2100, 0), out), IsError(SdoAbort::kWriteOnly));
 }
 
-TEST(ObjectDictionary, WriteCount_CountsClientWritesThatReachTheHook_NotLocalSets) {
+TEST(ObjectDictionary, ApplicationWriteCount_ClientWritesFrom0x2000ThatReachTheHook) {
   ObjectDictionary od = MakeOd();
-  EXPECT_EQ(od.write_count(), 0u);
+  EXPECT_EQ(od.application_write_count(), 0u);
   EXPECT_THAT(od.Write(0x607A, 0, Bytes({0x64, 0, 0, 0})), IsOk());
-  EXPECT_EQ(od.write_count(), 1u);
+  EXPECT_EQ(od.application_write_count(), 1u);
   // Refused by the dictionary's own checks: not counted.
   EXPECT_THAT(od.Write(0x607A, 0, Bytes({0xE9, 0x03, 0, 0})), IsError(SdoAbort::kValueTooHigh));
-  EXPECT_THAT(od.Write(0x1000, 0, Bytes({0, 0, 0, 0})), IsError(SdoAbort::kReadOnly));
-  EXPECT_EQ(od.write_count(), 1u);
+  EXPECT_THAT(od.Write(0x2100, 0, Bytes({0, 0, 0})), IsError(SdoAbort::kTypeMismatch));
+  EXPECT_EQ(od.application_write_count(), 1u);
+  // The communication area (0x1000-0x1FFF) is not the application's.
+  EXPECT_THAT(od.Write(0x1017, 0, Bytes({0x64, 0})), IsOk());
+  EXPECT_EQ(od.application_write_count(), 1u);
   // Refused by the hook: the application saw it, so it counts.
   od.SetWriteHook(0x607A, 0, [](const OdEntry&, std::span<const uint8_t>) {
     return Result<void, SdoAbort>(Unexpected(SdoAbort::kDeviceState));
   });
   EXPECT_THAT(od.Write(0x607A, 0, Bytes({0x01, 0, 0, 0})), IsError(SdoAbort::kDeviceState));
-  EXPECT_EQ(od.write_count(), 2u);
-  od.Set<uint16_t>(0x1017, 0, 100);
-  EXPECT_EQ(od.write_count(), 2u);
+  EXPECT_EQ(od.application_write_count(), 2u);
+  od.Set<int32_t>(0x607A, 0, 5);
+  EXPECT_EQ(od.application_write_count(), 2u);
 }
 
 TEST(ObjectDictionary, Lookup_EveryRowByItsKey) {
