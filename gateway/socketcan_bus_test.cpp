@@ -9,6 +9,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -104,6 +105,37 @@ TEST(SocketCanBus, CansendFrames_ArriveWithTimestamps) {
     EXPECT_GE(got->timestamp, before);
     EXPECT_LE(got->timestamp, std::chrono::system_clock::now().time_since_epoch());
   }
+}
+
+TEST(SocketCanBus, ReceiveBatch_ReadsWhatIsQueuedInOrder_ShortBatchWhenEmpty) {
+  auto rx = OpenOrFail(kIface);
+  auto tx = OpenOrFail(kIface);
+  ASSERT_TRUE(rx && tx);
+  std::array<CanRxEvent, 4> batch;
+  auto none = rx->ReceiveBatch(batch);
+  ASSERT_THAT(none, IsOk());
+  EXPECT_EQ(none.value(), 0u);
+  const char* frames[] = {"123#01", "124#0203", "00000125#04", "126#R", "127#05", "128#06"};
+  for (const char* text : frames)
+    ASSERT_EQ(tx->Send(FromText(text)), CanTxQueue::SendOutcome::kSent) << text;
+  // Wait until all six are queued on `rx`, then read them: 4 (a full batch), then 2 (short:
+  // the queue is empty), then 0.
+  pollfd p{rx->fd(), POLLIN, 0};
+  ASSERT_EQ(::poll(&p, 1, 5000), 1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  std::vector<std::string> got;
+  for (size_t expect : {4u, 2u, 0u}) {
+    auto n = rx->ReceiveBatch(batch);
+    ASSERT_THAT(n, IsOk());
+    ASSERT_EQ(n.value(), expect);
+    for (size_t i = 0; i < n.value(); ++i) {
+      const auto* f = std::get_if<ReceivedFrame>(&batch[i]);
+      ASSERT_NE(f, nullptr);
+      EXPECT_GT(f->timestamp.count(), 0);
+      got.push_back(ToString(f->frame));
+    }
+  }
+  EXPECT_EQ(got, (std::vector<std::string>(std::begin(frames), std::end(frames))));
 }
 
 TEST(SocketCanBus, KernelFilters_PassOnlyMatchingIds) {
