@@ -58,9 +58,10 @@ constexpr OdEntry MakeEmcyCobId() {
   return e;
 }
 
-// The CiA 301 communication objects this node implements (reference/canopen.md §1.8);
-// 0x1400-0x1BFF come from PdoParameterEntries(). 0x1003 sub 0 and the 0x1010/0x1011
-// values are served by read hooks (the stored default must equal the highest sub-index).
+// The CiA 301 communication objects this node implements (CiA 301; docs/canopen.md "Identity and
+// communication objects"); 0x1400-0x1BFF come from PdoParameterEntries(). 0x1003 sub 0 and the
+// 0x1010/0x1011 values are served by read hooks (the stored default must equal the highest
+// sub-index).
 constexpr OdEntry kCommunicationObjects[] = {
     Var(0x1000, "Device type", kU32, kRo, kDeviceType),
     MakeErrorRegister(),

@@ -2,7 +2,7 @@
 // producer/consumer + EMCY producer + the communication objects 0x1000-0x1FFF, over one
 // ObjectDictionary that the application (the CiA 402 drive) extends with its own rows.
 // No I/O: frames and time come in through OnFrame/Tick, frames leave through a callback,
-// NextDeadline() says when Tick must run next (STYLE.md rule 3).
+// NextDeadline() says when Tick must run next (docs/architecture.md: cores do no I/O).
 #pragma once
 
 #include <array>
@@ -29,13 +29,13 @@
 namespace tvs::protocol::canopen {
 
 /// Identity defaults (0x1018). The vendor ID is deliberately NOT maxon's 0x000000FB
-/// (DESIGN.md: the node never claims maxon's identity): 0x00000000 is a placeholder that no
-/// CiA member holds. UNCERTAIN: a CiA 302 master treats 0 in 0x1F85 as "do not check"; we
-/// use the same value on the slave side until the project gets a real vendor ID.
+/// (docs/architecture.md "Units and identity": the node never claims maxon's identity): 0x00000000
+/// is a placeholder that no CiA member holds. UNCERTAIN: a CiA 302 master treats 0 in 0x1F85 as "do
+/// not check"; we use the same value on the slave side until the project gets a real vendor ID.
 inline constexpr uint32_t kVendorId = 0x00000000;
 inline constexpr uint32_t kProductCode = 0x00000629;     // "LM629"
 inline constexpr uint32_t kRevisionNumber = 0x00010000;  // major 1 << 16 | minor 0
-inline constexpr uint32_t kDeviceType = 0x00020192;      // CiA 402 servo drive (ref §1.8)
+inline constexpr uint32_t kDeviceType = 0x00020192;      // CiA 402 profile, type 2 (servo drive)
 
 struct NodeConfig {
   uint8_t node_id = 1;         // 1..127 (GW_CHECK)

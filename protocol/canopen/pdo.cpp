@@ -437,7 +437,8 @@ void PdoEngine::Unpack(Rpdo& r, std::span<const uint8_t> data) {
 void PdoEngine::Send(Tpdo& t, TimePoint now, std::vector<CanFrame>& out) {
   auto frame = PackPdo(od_, t.mapping, t.comm.can_id());
   // A mapped object that cannot be read now (e.g. stale axis data) is not sent: a master
-  // sees the missing PDO rather than a silently reused value (DESIGN.md).
+  // sees the missing PDO rather than a silently reused value (docs/architecture.md: never make the
+  // CAN side wait for the serial line).
   if (frame)
     out.push_back(*frame);
   t.event_pending = false;
