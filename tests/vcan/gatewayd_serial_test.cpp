@@ -41,8 +41,16 @@ class SerialDriveTest : public ::testing::Test {
   }
   void TearDown() override {
     if (HasFailure()) {
-      if (gw_)
-        (void)DaemonLogs("(no such line)", 3s);
+      if (gw_) {
+        // Which fault (0x603F; 0x7500: link lost or telemetry stale), then the daemon's exit
+        // counters (request timeouts, round-trip times) on its way out.
+        std::fprintf(stderr,
+                     "0x603F: node 1 %s, node 2 %s\n",
+                     Sdo(1, "403F600000000000").c_str(),
+                     Sdo(2, "403F600000000000").c_str());
+        gw_->Signal(SIGTERM);
+        (void)DaemonLogs("serial link: state=", 10s);
+      }
       std::fprintf(stderr, "tvs-gatewayd said:\n%s", log_.c_str());
       if (pty_.sim) {
         pty_.sim->Signal(SIGTERM);
