@@ -128,7 +128,8 @@ TEST_F(SerialDriveTest, EposSequenceOnNode1_MovesChip0_Node2Answers_SigtermMotor
   }
   // Node 2 (chip 1) is a CiA 402 drive of its own.
   EXPECT_EQ(Sdo(2, "4000100000000000"), "582#4300100092010200");  // 0x1000 = 0x00020192
-  EXPECT_EQ(Sdo(2, "4041600000000000"), "582#4B41600040020000");  // 0x6041 = 0x0240
+  EXPECT_EQ(Sdo(2, "4041600000000000"), "582#4B41600040020000")   // 0x6041 = 0x0240
+      << "node 2's 0x603F: " << Sdo(2, "403F600000000000");
   EXPECT_EQ(Sdo(1, "2F60600001000000"), "581#6060600000000000");  // profile position
   EXPECT_EQ(Sdo(1, "2381600064000000"), "581#6081600000000000");  // 100 rpm
   EXPECT_EQ(Sdo(1, "23836000E8030000"), "581#6083600000000000");  // 1000 rpm/s
@@ -146,10 +147,18 @@ TEST_F(SerialDriveTest, EposSequenceOnNode1_MovesChip0_Node2Answers_SigtermMotor
   EXPECT_NEAR(PositionActual(), 4096, 1);
   // Node 2 did not move.
   EXPECT_EQ(Sdo(2, "4064600000000000"), "582#4364600000000000");
+  if (HasFailure()) {  // which fault (0x7500: link lost or telemetry stale), while it runs
+    std::fprintf(stderr,
+                 "0x603F: node 1 %s, node 2 %s\n",
+                 Sdo(1, "403F600000000000").c_str(),
+                 Sdo(2, "403F600000000000").c_str());
+  }
 
   // SIGTERM in Operation Enabled: quick stop, then motor off confirmed by the chip, exit 0.
   gw_->Signal(SIGTERM);
   EXPECT_TRUE(DaemonLogs("shutdown complete: motor off confirmed on node 1, node 2", 10s)) << log_;
+  if (HasFailure())
+    (void)DaemonLogs("serial link: state=", 3s);  // the exit counters: timeouts, round trips
   EXPECT_EQ(gw_->Wait(10s), 0);
   gw_.reset();
 }
