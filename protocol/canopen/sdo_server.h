@@ -2,7 +2,7 @@
 // server channel on the default COB-IDs 0x600+id / 0x580+id, serving the ObjectDictionary
 // with expedited, segmented and block transfers in both directions.
 //
-// Cores do no I/O (docs/architecture.md: cores do no I/O): frames and the current time are pushed in through
+// Cores do no I/O (docs/architecture.md): frames and the current time are pushed in through
 // OnFrame() and Tick(); response frames leave through the sink given at construction.
 //
 // Behaviour choices (docs/canopen.md "SDO server"):
