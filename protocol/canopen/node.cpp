@@ -342,8 +342,10 @@ void Node::ApplyCommunicationErrorBehaviour(TimePoint now) {
     HandleTransition(*t, now);
 }
 
-bool Node::RaiseInternal(uint16_t code, uint8_t register_bits) {
-  const bool raised = emcy_.Raise(code, register_bits);
+bool Node::RaiseInternal(uint16_t code,
+                         uint8_t register_bits,
+                         const std::array<uint8_t, 5>& manufacturer) {
+  const bool raised = emcy_.Raise(code, register_bits, manufacturer);
   if (raised)
     pdo_.NotifyChanged(0x1001, 0);
   return raised;
@@ -403,8 +405,7 @@ void Node::ReportRpdoWrites() {
                                             w.refused->sub,
                                             static_cast<uint8_t>(w.rpdo + 1),
                                             0};
-      if (emcy_.Raise(kEmcyPdoValueRefused, kErrDeviceProfile, where))
-        pdo_.NotifyChanged(0x1001, 0);
+      (void)RaiseInternal(kEmcyPdoValueRefused, kErrDeviceProfile, where);
     } else if (std::none_of(
                    rpdo_refusing_.begin(), rpdo_refusing_.end(), [](bool b) { return b; })) {
       (void)ClearInternal(kEmcyPdoValueRefused);

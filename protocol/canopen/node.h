@@ -162,7 +162,9 @@ class Node {
   /// Sends (if `operational`) or drops the TPDOs of a deferred SYNC.
   void SendDeferredSyncTpdos(bool operational);
   void ApplyCommunicationErrorBehaviour(TimePoint now);
-  bool RaiseInternal(uint16_t code, uint8_t register_bits);
+  bool RaiseInternal(uint16_t code,
+                     uint8_t register_bits,
+                     const std::array<uint8_t, 5>& manufacturer = {});
   bool ClearInternal(uint16_t code);
   void OnHeartbeatEvent(const HeartbeatEvent& ev);
   void Flush(TimePoint now);
