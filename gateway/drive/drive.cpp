@@ -615,7 +615,6 @@ void Drive::OnInitDone(bool ok) {
   chip_initialized_ = true;
   init_done_at_ = now_;
   last_telemetry_.reset();
-  velocity_history_.clear();
   const std::optional<AxisTelemetry> t = axis_.telemetry();
   flags_epoch_sequence_ = t ? t->sequence : 0;
   if (sm_.state() == PowerState::kNotReadyToSwitchOn)
@@ -809,8 +808,7 @@ void Drive::ReinitialiseKeepingPosition() {
     frame_.home_offset_applied += last_telemetry_->real_position_counts;
   chip_initialized_ = false;
   last_telemetry_.reset();
-  velocity_history_.clear();
-  StartInit();
+  StartInit();  // BeginOriginChange drops the velocity history
 }
 
 void Drive::OnControlwordWrite(uint16_t cw) {
